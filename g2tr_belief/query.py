@@ -1,0 +1,204 @@
+"""What an instruction asks for: the parsed query the belief answers.
+
+A :class:`Query` names the event (a canonical verb), the role the wanted object played in it, its
+class and attributes, an ordinal ("first", "second", "last"/"just") and relations to other objects
+or events ("near the green cube", "after pouring"). :func:`parse_instruction` is a small rule-based
+parser, enough for the scene library's wording; ``models.parser`` adds an embedding model for free
+wording and produces the same record.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field, replace
+
+__all__ = ["Query", "Relation", "VERBS", "ROLES", "parse_instruction", "canonical_verb"]
+
+#: Canonical event verbs: the contract's verbs plus those of the real clips.
+VERBS: tuple[str, ...] = (
+    "move", "push", "pick_place", "drop", "wipe", "pour", "put_in", "take_out", "cover",
+    "uncover", "stack", "swap", "place", "rotate", "replace", "hold", "near",
+)
+
+#: Roles an object can play in an event: the acted-on ``object`` (the hand moved it), the
+#: ``target`` (receiver: poured into, put into, covered, stacked on, replaced).
+ROLES: tuple[str, ...] = ("object", "target")
+
+
+@dataclass(frozen=True, slots=True)
+class Relation:
+    """A constraint to another object or event: ``kind`` in ``near``, ``replaced``, ``after``,
+    ``before``, ``left``, ``right``; ``ref`` the other object's words or a sub-query."""
+
+    kind: str
+    ref: "str | Query"
+
+
+@dataclass(frozen=True, slots=True)
+class Query:
+    """A parsed instruction.
+
+    Attributes
+    ----------
+    instruction : the text as heard.
+    verb : canonical verb of the event the object took part in, or ``None`` ("give me the ball").
+    role : ``"object"`` or ``"target"`` in that event.
+    object_class : class word of the wanted object, ``None`` for "object"/"thing".
+    attributes : colour and other adjectives ("green", "dirty", "left").
+    ordinal : 1 for "first", 2 for "second", -1 for "last"/"just", ``None`` when unsaid.
+    relations : constraints to other objects or events (multi-hop queries put the earlier hop in a
+        ``Relation("after", Query(...))``).
+    """
+
+    instruction: str
+    verb: str | None = None
+    role: str = "object"
+    object_class: str | None = None
+    attributes: tuple[str, ...] = ()
+    ordinal: int | None = None
+    relations: tuple[Relation, ...] = field(default=())
+
+    @property
+    def temporal_question(self) -> str:
+        """The question an event localizer is asked (G2TR's Temporal Parser output)."""
+        if self.verb is None:
+            return ""
+        return f"when is the {self.verb.replace('_', ' ')} happening? give the exact timestamp"
+
+    @property
+    def hops(self) -> int:
+        return 1 + sum(r.ref.hops for r in self.relations if isinstance(r.ref, Query))
+
+    def with_(self, **kw: object) -> "Query":
+        return replace(self, **kw)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------------------------
+# Rule-based parser
+# ------------------------------------------------------------------------------------------
+
+COLOURS = ("red", "green", "blue", "yellow", "orange", "purple", "pink", "white", "black",
+           "brown", "grey", "gray")
+CLASSES = ("cup", "mug", "bottle", "cloth", "towel", "rag", "ball", "box", "notebook", "book",
+           "marker", "pen", "apple", "banana", "orange", "lemon", "fruit", "cube", "block", "bowl",
+           "medicine", "pill", "can", "plate", "spoon", "phone", "remote", "sponge", "glass")
+_CLASS_ALIAS = {"mug": "cup", "glass": "cup", "towel": "cloth", "rag": "cloth", "book": "notebook",
+                "pen": "marker", "block": "cube", "pill": "medicine"}
+_GENERIC = ("object", "thing", "item", "one", "stack")
+
+# (regex, verb, role). Order matters: the first match wins.
+_VERB_RULES: tuple[tuple[str, str, str], ...] = (
+    (r"\b(into which|in which)\b.*\bpour", "pour", "target"),
+    (r"\b(used to pour|used for pouring|poured from|pour(ed)? (water )?(out )?(of|from)|"
+     r"i poured with)\b", "pour", "object"),
+    (r"\b(poured into|pour(ed)? (water |it |something )?in(to)?|was poured|last poured|"
+     r"water was poured|filled)\b", "pour", "target"),
+    (r"\b(pouring|poured|pour)\b", "pour", "target"),
+    (r"\b(wiped|wipe|wiping|clean(ed|ing)?|dirty|rubbed)\b", "wipe", "object"),
+    (r"\b(put|placed|dropped|kept) (the \w+ |it |something )?(in|into|inside)\b", "put_in",
+     "target"),
+    (r"\b(in|into|inside) (the|a) \w+\b.*\b(put|placed)\b", "put_in", "object"),
+    (r"\b(took out|taken out|take out|removed from)\b", "take_out", "object"),
+    (r"\b(covered with|used to cover|put over|placed over)\b", "cover", "object"),
+    (r"\b(was covered|got covered|hidden under|under the)\b", "cover", "target"),
+    (r"\b(uncovered|lifted)\b", "uncover", "object"),
+    (r"\b(stack(ed)? on|put on top of|placed on top of)\b", "stack", "target"),
+    (r"\b(stack|stacked)\b", "stack", "object"),
+    (r"\b(swapped|swap|switched|exchanged)\b", "swap", "object"),
+    (r"\b(replaced|replacing)\b", "replace", "object"),
+    (r"\b(rotated|turned|orientation)\b", "rotate", "object"),
+    (r"\b(dropped|fell|drop)\b", "drop", "object"),
+    (r"\b(pushed|push|slid)\b", "push", "move"),
+    (r"\b(kept near|placed near|put near|kept next to|placed next to|put next to|kept beside)\b",
+     "near", "object"),
+    (r"\b(moved|position was changed|position changed|relocated|shifted|move)\b", "move",
+     "object"),
+    (r"\b(placed|put down|set down|kept|put)\b", "place", "object"),
+    (r"\b(holding|held|picked up|grabbed)\b", "hold", "object"),
+)
+
+_ORDINALS = ((r"\b(first|earliest)\b", 1), (r"\bsecond\b", 2), (r"\bthird\b", 3),
+             (r"\b(last|latest|just|most recently|recently)\b", -1))
+
+
+def canonical_verb(word: str) -> str | None:
+    """Map a verb as written to a canonical verb (``None`` when it names no event)."""
+    for pat, verb, _ in _VERB_RULES:
+        if re.search(pat, word.lower()):
+            return verb
+    return None
+
+
+def _noun_phrase(text: str) -> tuple[str | None, tuple[str, ...]]:
+    """Class and attributes of the first object phrase in ``text``."""
+    words = re.findall(r"[a-z]+", text.lower())
+    attrs: list[str] = []
+    for i, w in enumerate(words):
+        if w in COLOURS and not (w == "orange" and i + 1 < len(words) and words[i + 1] in
+                                 _GENERIC + CLASSES):
+            attrs.append("gray" if w == "grey" else w)
+        elif w == "orange":
+            attrs.append("orange")
+        if w in ("left", "right", "leftmost", "rightmost", "top", "bottom", "dirty", "big",
+                 "small", "large"):
+            attrs.append(w.replace("most", ""))
+        if w in CLASSES or (w.endswith("s") and w[:-1] in CLASSES):
+            base = w if w in CLASSES else w[:-1]
+            if base == "orange" and attrs and attrs[-1] == "orange" and i + 1 < len(words) and \
+                    words[i + 1] in CLASSES:
+                continue
+            if attrs and attrs[-1] == base:
+                attrs.pop()
+            return _CLASS_ALIAS.get(base, base), tuple(attrs)
+        if w in _GENERIC:
+            return None, tuple(attrs)
+    return None, tuple(attrs)
+
+
+def parse_instruction(text: str) -> Query:
+    """Parse an instruction with rules (verbs, roles, ordinals, relations, two-hop "after").
+
+    >>> q = parse_instruction("Hand me the cup that was last poured into")
+    >>> (q.verb, q.role, q.object_class, q.ordinal)
+    ('pour', 'target', 'cup', -1)
+    """
+    t = " ".join(text.strip().split())
+    low = t.lower()
+    m = re.search(r"^(.*?)\b(after|before)\b (i |you |the person |someone )?(.+)$", low)
+    relations: list[Relation] = []
+    head = low
+    if m and canonical_verb(m.group(4)) is not None:
+        head = m.group(1)
+        relations.append(Relation(m.group(2), parse_instruction(m.group(4))))
+    # The object phrase is what the action word governs: skip the leading imperative.
+    body = re.sub(r"^(please )?(pick( up)?|give( me)?|hand( me)?|remove|point to|bring( me)?|"
+                  r"grab|get( me)?|find|show( me)?|where is|where's|fetch|take)\b", "", head).strip()
+    obj_part = re.split(r"\b(that|which|i|you|whose|into which|using which|with which|the person)\b",
+                        body, maxsplit=1)[0]
+    cls, attrs = _noun_phrase(obj_part or body)
+    verb: str | None = None
+    role = "object"
+    for pat, v, r in _VERB_RULES:
+        if re.search(pat, head):
+            verb, role = v, ("object" if r == "move" else r)
+            break
+    if verb == "wipe" and "dirty" in head and "dirty" not in attrs:
+        attrs = attrs + ("dirty",)
+    ordinal = None
+    for pat, k in _ORDINALS:
+        if re.search(pat, head):
+            ordinal = k
+            break
+    near = re.search(r"\b(near|next to|beside) (the |a )?([a-z ]+?)( first| second| last|$)", head)
+    if near and verb == "near":
+        relations.append(Relation("near", near.group(3).strip()))
+    rep = re.search(r"\breplaced (the |a )?([a-z ]+?)$", head)
+    if rep and verb == "replace":
+        relations.append(Relation("replaced", rep.group(2).strip()))
+    pour_src = re.search(r"\bpoured from (the |a )?([a-z ]+?)$", head)
+    if pour_src and verb == "pour" and role == "target":
+        relations.append(Relation("source", pour_src.group(2).strip()))
+    if cls is None and verb == "wipe":
+        cls = None
+    return Query(instruction=t, verb=verb, role=role, object_class=cls, attributes=attrs,
+                 ordinal=ordinal, relations=tuple(relations))
