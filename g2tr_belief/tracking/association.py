@@ -1,0 +1,191 @@
+"""Data association: box overlap, Gaussian detection costs and gated optimal assignment.
+
+Pure functions over arrays. Rows are tracks (N), columns are detections (M).
+
+Gating in :func:`associate`
+---------------------------
+Costs at or above ``max_cost`` are clipped to ``max_cost`` before
+``scipy.optimize.linear_sum_assignment``, and assigned pairs at ``max_cost`` are dropped. A
+full rectangular assignment has exactly ``min(N, M)`` pairs, so its total is
+``min(N, M) * max_cost + sum over kept pairs of (cost - max_cost)``: the solver therefore finds the
+matching that maximises ``sum (max_cost - cost)`` over pairs under the gate, i.e. ``max_cost`` is the
+price of leaving a pair unmatched (for a negative log-likelihood cost, the log-likelihood of the
+"clutter / not detected" explanation). A pair over the gate never matches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linear_sum_assignment
+
+__all__ = ["iou_matrix", "mahalanobis_sq", "nll_cost", "associate"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_LOG_2PI = float(np.log(2.0 * np.pi))
+
+
+def iou_matrix(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Intersection over union of every box in ``a`` with every box in ``b``.
+
+    Parameters
+    ----------
+    a : array_like, shape (N, 4)
+        Boxes ``[x1, y1, x2, y2]`` in px.
+    b : array_like, shape (M, 4)
+        Boxes ``[x1, y1, x2, y2]`` in px.
+
+    Returns
+    -------
+    ndarray, shape (N, M)
+        IoU in [0, 1]; 0 where the union is empty (two degenerate boxes).
+    """
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    iw = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
+    ih = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
+    inter = np.clip(iw, 0.0, None) * np.clip(ih, 0.0, None)
+    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
+    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
+    union = area_a[:, None] + area_b[None, :] - inter
+    out = np.zeros_like(inter)
+    np.divide(inter, union, out=out, where=union > 0)
+    return out
+
+
+def mahalanobis_sq(
+    x: ArrayLike, P: ArrayLike, H: ArrayLike, R: ArrayLike, z: ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Squared Mahalanobis distance of every detection from every track's predicted measurement.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, n)
+        Predicted track states.
+    P : array_like, shape (N, n, n)
+        Predicted track covariances.
+    H : array_like, shape (m, n)
+        Measurement matrix.
+    R : array_like, shape (m, m) or (N, m, m)
+        Measurement noise, shared or per track.
+    z : array_like, shape (M, m)
+        Detections in measurement space.
+
+    Returns
+    -------
+    d2 : ndarray, shape (N, M)
+        ``(z_j - H x_i)^T S_i^-1 (z_j - H x_i)`` with ``S_i = H P_i H^T + R_i``.
+    logdet : ndarray, shape (N,)
+        ``log |S_i|``.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    P = np.asarray(P, dtype=np.float64)
+    H = np.asarray(H, dtype=np.float64)
+    R = np.asarray(R, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    if x.ndim != 2 or P.ndim != 3 or z.ndim != 2:
+        raise ValueError(
+            f"mahalanobis_sq: expected x (N, n), P (N, n, n), z (M, m); got {x.shape}, {P.shape}, {z.shape}"
+        )
+    S = H @ P @ H.T + R
+    S = 0.5 * (S + np.swapaxes(S, -1, -2))
+    L = np.linalg.cholesky(S)  # (N, m, m)
+    y = z[None, :, :] - (x @ H.T)[:, None, :]  # (N, M, m)
+    # Solve L w = y for every (track, detection): stack detections as right-hand sides.
+    w = np.linalg.solve(L, np.swapaxes(y, -1, -2))  # (N, m, M)
+    d2 = np.sum(w * w, axis=-2)
+    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+    return d2, logdet
+
+
+def nll_cost(x: ArrayLike, P: ArrayLike, H: ArrayLike, R: ArrayLike, z: ArrayLike) -> FloatArray:
+    """Gaussian negative log-likelihood of every detection under every track.
+
+    Parameters are as in :func:`mahalanobis_sq`.
+
+    Returns
+    -------
+    ndarray, shape (N, M)
+        ``-log N(z_j; H x_i, H P_i H^T + R_i)`` in nats.
+    """
+    d2, logdet = mahalanobis_sq(x, P, H, R, z)
+    m = np.asarray(z).shape[-1]
+    return 0.5 * (d2 + logdet[:, None] + m * _LOG_2PI)
+
+
+def _strict_row_minima(c: FloatArray) -> IntArray | None:
+    """Each row's argmin when every row has a strict minimum and no two rows share a column."""
+    j = np.argmin(c, axis=1)
+    rows = np.arange(c.shape[0])
+    best = c[rows, j]
+    second = c.copy()
+    second[rows, j] = np.inf
+    if c.shape[1] > 1 and not np.all(second.min(axis=1) > best):
+        return None
+    if np.unique(j).size != j.size:
+        return None
+    return j
+
+
+def associate(cost: ArrayLike, max_cost: float) -> tuple[IntArray, IntArray, IntArray]:
+    """Gated minimum-cost assignment of rows (tracks) to columns (detections).
+
+    Parameters
+    ----------
+    cost : array_like, shape (N, M)
+        Pair costs; ``inf`` or anything ``>= max_cost`` marks a pair that must not match.
+    max_cost : float
+        The gate (see the module docstring for what it means in the optimisation).
+
+    Returns
+    -------
+    matches : ndarray of int64, shape (K, 2)
+        ``(row, col)`` pairs, sorted by row, every one with ``cost < max_cost``.
+    unmatched_rows : ndarray of int64, shape (N - K,)
+    unmatched_cols : ndarray of int64, shape (M - K,)
+
+    Notes
+    -----
+    The result equals ``linear_sum_assignment`` on the clipped matrix. Two reductions are used
+    because they provably give the same matching: rows and columns with no pair under the gate
+    are set aside (they contribute ``max_cost`` whatever they are paired with), and when every
+    remaining row (if rows <= columns, else every column) has a strict minimum in a distinct
+    column, that is the unique optimum, so the solver is skipped.
+    """
+    c = np.asarray(cost, dtype=np.float64)
+    if c.ndim != 2:
+        raise ValueError(f"associate: field 'cost': expected shape (N, M), got {c.shape}")
+    if np.isnan(c).any():
+        raise ValueError("associate: field 'cost': contains NaN")
+    if not np.isfinite(max_cost):
+        raise ValueError(f"associate: field 'max_cost': must be finite, got {max_cost}")
+    n, m = c.shape
+    empty = np.empty((0, 2), dtype=np.int64)
+    if n == 0 or m == 0:
+        return empty, np.arange(n, dtype=np.int64), np.arange(m, dtype=np.int64)
+    ok = c < max_cost
+    rows = np.flatnonzero(ok.any(axis=1))
+    cols = np.flatnonzero(ok.any(axis=0))
+    if rows.size == 0:
+        return empty, np.arange(n, dtype=np.int64), np.arange(m, dtype=np.int64)
+    sub = np.minimum(c[np.ix_(rows, cols)], max_cost)
+    if rows.size <= cols.size:
+        j = _strict_row_minima(sub)
+        r_sel, c_sel = (np.arange(rows.size), j) if j is not None else (None, None)
+    else:
+        i = _strict_row_minima(sub.T)
+        r_sel, c_sel = (i, np.arange(cols.size)) if i is not None else (None, None)
+    if r_sel is None:
+        r_sel, c_sel = linear_sum_assignment(sub)
+    keep = sub[r_sel, c_sel] < max_cost
+    mr = rows[r_sel[keep]]
+    mc = cols[c_sel[keep]]
+    order = np.argsort(mr, kind="stable")
+    matches = np.stack([mr[order], mc[order]], axis=1).astype(np.int64)
+    um_r = np.ones(n, dtype=bool)
+    um_r[matches[:, 0]] = False
+    um_c = np.ones(m, dtype=bool)
+    um_c[matches[:, 1]] = False
+    return matches, np.flatnonzero(um_r).astype(np.int64), np.flatnonzero(um_c).astype(np.int64)
