@@ -1,0 +1,256 @@
+"""``g2tr``: the command-line front door (CONTRACT.md §4).
+
+This is the one module of the engine that wires the other packages in (``scenes`` to render,
+``models`` to observe, ``experiments`` for methods and studies), and it imports them lazily, so the
+engine itself never depends on them. Bad input exits 2 with one line on stderr naming the file,
+line and field; nothing here prints a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main", "InputError"]
+
+
+class InputError(ValueError):
+    """Bad command-line input (a missing file, a bad argument)."""
+
+
+def _parse_query(text: str, parser: str) -> Any:
+    if parser == "embed":
+        try:
+            from models.parser import parse as embed_parse  # type: ignore[import-not-found]
+        except ImportError as e:  # pragma: no cover - models is part of the project
+            raise InputError(f"--parser embed needs the models package: {e}") from None
+        return embed_parse(text)
+    from .query import parse_instruction
+
+    return parse_instruction(text)
+
+
+def _method(name: str) -> Callable[..., dict[str, Any]]:
+    if name == "belief":
+        return ground_belief
+    try:
+        from experiments.methods import get_method  # type: ignore[import-not-found]
+    except ImportError:
+        raise InputError(f"unknown method {name!r} (available: belief)") from None
+    try:
+        return get_method(name)  # type: ignore[no-any-return]
+    except KeyError:
+        raise InputError(f"unknown method {name!r}") from None
+
+
+def ground_belief(log: Any, query: Any, video_path: str | None = None,
+                  cards: Any = None) -> dict[str, Any]:
+    """Our method: the belief over the whole log."""
+    from .belief import Belief
+
+    b = Belief.from_log(log, cards)
+    out = b.posterior(query).to_dict()
+    out["dropped_records"] = len(log.dropped)
+    return out
+
+
+def _cmd_ground(a: argparse.Namespace) -> int:
+    from .likelihoods import Cards
+    from .observations import read_log
+
+    log = read_log(a.observations, lenient=a.lenient)
+    cards = Cards.load(a.cards) if a.cards else None
+    query = _parse_query(a.instruction, a.parser)
+    method = _method(a.method)
+    kwargs: dict[str, Any] = {"video_path": a.video}
+    if a.method == "belief":
+        kwargs["cards"] = cards
+    out = method(log, query, **kwargs)
+    if a.lenient and log.dropped:
+        for e in log.dropped:
+            print(f"g2tr: skipped: {e}", file=sys.stderr)
+    if a.explain and a.method == "belief":
+        from .belief import Belief
+
+        print(Belief.from_log(log, cards).explain(query), file=sys.stderr)
+    _emit(out, a.json)
+    return 0
+
+
+def _emit(out: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(out))
+        return
+    box = out.get("box")
+    print(f"frame {out.get('frame')}: box {None if box is None else [round(x, 1) for x in box]} "
+          f"p={out.get('p', 0):.2f} event at {out.get('event_seconds')} s")
+    for c in out.get("candidates", [])[:5]:
+        print(f"  {c['id']:>6} p={c['p']:.3f} carrier={c['carrier']} box={c['box']}")
+
+
+def _cmd_render(a: argparse.Namespace) -> int:
+    import scenes  # type: ignore[import-not-found]
+
+    scenes.cli_render(a.scene, a.out_dir)
+    print(a.out_dir)
+    return 0
+
+
+def _cmd_observe(a: argparse.Namespace) -> int:
+    import numpy as np
+
+    import models  # type: ignore[import-not-found]
+
+    path = models.observe(a.scene_dir, a.models, a.query, np.random.default_rng(a.seed))
+    print(path)
+    return 0
+
+
+def _cmd_run(a: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .observations import read_log
+
+    target = Path(a.input)
+    if not target.exists():
+        raise InputError(f"{target}: no such file")
+    if target.suffix.lower() in (".mp4", ".avi", ".mov", ".mkv"):
+        if not a.instruction:
+            raise InputError("a video needs --instruction TEXT")
+        import models  # type: ignore[import-not-found]
+
+        log = models.observe_video(str(target), a.models or "opencv",
+                                   np.random.default_rng(a.seed))
+        query = _parse_query(a.instruction, a.parser)
+        out = _method(a.method)(log, query, video_path=str(target))
+        _emit(out, a.json)
+        return 0
+    import scenes  # type: ignore[import-not-found]
+    import models  # type: ignore[import-not-found]
+
+    out_dir = Path(a.out) if a.out else Path("out") / "runs" / target.name.split(".")[0]
+    scenes.cli_render(str(target), str(out_dir))
+    script = scenes.load_script(str(target))
+    if a.query is None and not a.instruction:
+        raise InputError("give --query I (index into the scene's queries) or --instruction TEXT")
+    qi = a.query if a.query is not None else 0
+    if a.query is not None and not 0 <= qi < len(script.queries):
+        raise InputError(f"{target}: --query {qi} out of range ({len(script.queries)} queries)")
+    obs_path = models.observe(str(out_dir), a.models or "simulated", qi,
+                              np.random.default_rng(a.seed))
+    log = read_log(obs_path)
+    text = a.instruction or script.queries[qi].instruction
+    out = _method(a.method)(log, _parse_query(text, a.parser), video_path=str(out_dir / "video.mp4"))
+    _emit(out, a.json)
+    return 0
+
+
+def _cmd_demo(a: argparse.Namespace) -> int:
+    from .demo import run_demo  # type: ignore[import-not-found]
+
+    return run_demo(Path(a.out))  # type: ignore[no-any-return]
+
+
+def _cmd_bench(a: argparse.Namespace) -> int:
+    from experiments.bench import run_bench  # type: ignore[import-not-found]
+
+    out = run_bench(objects=a.objects, frames=a.frames, seed=a.seed)
+    print(json.dumps(out) if a.json else json.dumps(out, indent=2))
+    return 0
+
+
+def _cmd_experiment(a: argparse.Namespace) -> int:
+    from experiments.table1 import run_table1  # type: ignore[import-not-found]
+
+    out = run_table1(pairs=a.pairs, seeds=a.seeds, scheduler=a.scheduler)
+    print(json.dumps(out) if a.json else json.dumps(out, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="g2tr", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    g = sub.add_parser("ground", help="answer an instruction from an observation log")
+    g.add_argument("observations")
+    g.add_argument("--instruction", required=True)
+    g.add_argument("--video")
+    g.add_argument("--method", default="belief")
+    g.add_argument("--cards", help="noise card JSON overriding the defaults")
+    g.add_argument("--parser", choices=("rules", "embed"), default="rules")
+    g.add_argument("--lenient", action="store_true", help="skip bad records, report them")
+    g.add_argument("--explain", action="store_true", help="print the explanation on stderr")
+    g.add_argument("--json", action="store_true")
+    g.set_defaults(fn=_cmd_ground)
+
+    r = sub.add_parser("render", help="render a scene script to a scene folder")
+    r.add_argument("scene")
+    r.add_argument("out_dir")
+    r.set_defaults(fn=_cmd_render)
+
+    o = sub.add_parser("observe", help="write an observation log for a rendered scene")
+    o.add_argument("scene_dir")
+    o.add_argument("--models", choices=("oracle", "simulated", "opencv"), required=True)
+    o.add_argument("--query", type=int, required=True)
+    o.add_argument("--seed", type=int, default=0)
+    o.set_defaults(fn=_cmd_observe)
+
+    u = sub.add_parser("run", help="render, observe and ground in one step")
+    u.add_argument("input", help="a scene script (.scene.json) or a video file")
+    u.add_argument("--query", type=int)
+    u.add_argument("--instruction")
+    u.add_argument("--models", choices=("oracle", "simulated", "opencv"))
+    u.add_argument("--method", default="belief")
+    u.add_argument("--parser", choices=("rules", "embed"), default="rules")
+    u.add_argument("--seed", type=int, default=0)
+    u.add_argument("--out", help="scene folder to render into")
+    u.add_argument("--json", action="store_true")
+    u.set_defaults(fn=_cmd_run)
+
+    d = sub.add_parser("demo", help="the built-in demo scene end to end")
+    d.add_argument("--out", default="out/demo")
+    d.set_defaults(fn=_cmd_demo)
+
+    b = sub.add_parser("bench", help="engine speed on a synthetic stream")
+    b.add_argument("--objects", type=int, default=10)
+    b.add_argument("--frames", type=int, default=2000)
+    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--json", action="store_true")
+    b.set_defaults(fn=_cmd_bench)
+
+    e = sub.add_parser("experiment", help="studies")
+    e.add_argument("name", choices=("table1",))
+    e.add_argument("--pairs", type=int, default=155)
+    e.add_argument("--seeds", type=int, default=1)
+    e.add_argument("--scheduler")
+    e.add_argument("--json", action="store_true")
+    e.set_defaults(fn=_cmd_experiment)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    try:
+        return int(a.fn(a))
+    except (ValueError, OSError) as e:  # LogError, ScriptError, CardError, InputError, ...
+        msg = str(e).replace("\n", " ")
+        print(f"g2tr: error: {msg}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("g2tr: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # never a traceback on the terminal; say what broke
+        print(f"g2tr: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+        if os.environ.get("G2TR_DEBUG"):
+            raise
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,210 @@
+"""The containment graph: who holds or covers whom, with probabilities.
+
+For a track not seen at the end, the hypotheses are: *held by track k* (inside or under it), *in
+place* (still where it was last seen, undetected or hidden by something that has not moved) and
+*gone* (taken out of view). A hand-over starts when the track stops being seen while overlapping a
+container; it hardens when the container moves and the object is not seen at its old place (each
+such frame multiplies the *in place* hypothesis by the detector's miss probability); a track seen
+again is free. ``occluder`` answers name a holder and weigh in through the occluder card.
+
+The graph is a :class:`networkx.DiGraph` with an edge ``j -> k`` weighted by ``p(holder(j) = k)``;
+nesting (a ball in a cup in a box) is a path. The *carrier* of a track is the outermost visible
+object up that path, whose box answers for it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from numpy.typing import NDArray
+
+from .history import TrackView
+from .interaction import CONTAINER_CLASSES, overlap_fraction
+
+__all__ = ["Holder", "HolderBelief", "ContainmentParams", "infer_holders", "containment_graph",
+           "carrier_distribution", "GONE", "IN_PLACE"]
+
+GONE = "gone"
+IN_PLACE = "in_place"
+
+
+@dataclass(frozen=True, slots=True)
+class ContainmentParams:
+    """Priors and evidence weights of the holder hypotheses."""
+
+    p_gone: float = 0.1
+    p_in_place: float = 0.15
+    container_weight: float = 3.0  # prior odds multiplier for container classes
+    p_detect: float = 0.9  # detector's chance to see an uncovered object (from its card)
+    window_s: float = 1.0  # how long after vanishing a holder may still arrive (cover)
+    min_overlap: float = 0.3
+    occluder_accuracy: float = 0.75
+    max_hardening_frames: int = 30  # cap on the number of miss frames counted (misses correlate)
+
+
+@dataclass(frozen=True, slots=True)
+class Holder:
+    """One hypothesis: ``holder`` is a track id, :data:`GONE` or :data:`IN_PLACE`."""
+
+    holder: int | str
+    p: float
+
+
+@dataclass(frozen=True, slots=True)
+class HolderBelief:
+    """The holder distribution of one track at the end of the video."""
+
+    track: int
+    hypotheses: tuple[Holder, ...]
+    since: int  # frame the track was last seen
+    log_evidence: Mapping[str, float] = field(default_factory=dict)
+
+    def p(self, holder: int | str) -> float:
+        return sum(h.p for h in self.hypotheses if h.holder == holder)
+
+
+def _covered(box: NDArray[np.float64], others: Sequence[NDArray[np.float64]]) -> bool:
+    return any(overlap_fraction(box, o) > 0.3 for o in others)
+
+
+def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], fps: float,
+                  params: ContainmentParams | None = None,
+                  occluders: Sequence[tuple[int, NDArray[np.float64]]] = (),
+                  hand_boxes: Mapping[int, NDArray[np.float64]] | None = None,
+                  end_frame: int | None = None) -> dict[int, HolderBelief]:
+    """Holder beliefs at ``end_frame`` for every track not seen then.
+
+    Parameters
+    ----------
+    tracks : every object track (hands excluded).
+    dense_frames : (D,) frames at which a detector looked at the whole image, so that an object
+        not reported there was not seen.
+    occluders : ``(frame, box)`` answers of "what hid it"; each is matched to the track whose box
+        at that frame overlaps most.
+    hand_boxes : frame -> (H, 4) hand boxes; a hand over the old place explains a miss.
+    end_frame : the frame the answer is for (default: the last dense frame).
+    """
+    p = params or ContainmentParams()
+    dense = np.asarray(dense_frames, dtype=np.int64)
+    end = int(dense[-1]) if end_frame is None and len(dense) else int(end_frame or 0)
+    win = int(round(p.window_s * fps))
+    hands = hand_boxes or {}
+    out: dict[int, HolderBelief] = {}
+    for tv in tracks:
+        if tv.n_seen == 0:
+            continue
+        if tv.seen_near(end, 0) or tv.last_seen >= end:
+            continue
+        t0 = tv.last_seen
+        last = tv.box_at(t0)
+        assert last is not None
+        logw: dict[int | str, float] = {GONE: math.log(p.p_gone), IN_PLACE: math.log(p.p_in_place)}
+        for other in tracks:
+            if other.id == tv.id or other.n_seen == 0 or other.first_seen > t0 + win:
+                continue
+            best = 0.0
+            for f in range(t0, t0 + win + 1, max(1, win // 4)):
+                ob = other.box_at(f)
+                if ob is not None and other.seen_near(f, 2 * win):
+                    best = max(best, overlap_fraction(last, ob))
+            if best < p.min_overlap:
+                continue
+            cls_w = p.container_weight if any(other.class_p(c) > 0.3 for c in CONTAINER_CLASSES) \
+                or (other.top_class in CONTAINER_CLASSES) else 1.0
+            logw[other.id] = math.log(best * cls_w)
+        held_ids = [k for k in logw if isinstance(k, int)]
+        if held_ids:
+            # the holder prior shares (1 - p_gone - p_in_place) by overlap and class
+            z = math.log(sum(math.exp(logw[k]) for k in held_ids))
+            for k in held_ids:
+                logw[k] = logw[k] - z + math.log(1 - p.p_gone - p.p_in_place)
+        else:
+            s = p.p_gone + p.p_in_place
+            logw[GONE] = math.log(p.p_gone / s)
+            logw[IN_PLACE] = math.log(p.p_in_place / s)
+        evidence: dict[str, float] = {}
+        # Hardening: frames after vanishing where the old place was clear and it was not seen.
+        later = dense[(dense > t0 + win) & (dense <= end)]
+        misses = 0
+        for f in later:
+            blockers = [ob for o in tracks if o.id != tv.id and o.seen_near(int(f), 0)
+                        for ob in [o.box_at(int(f))] if ob is not None]
+            hb = hands.get(int(f))
+            if hb is not None:
+                blockers.extend(list(hb))
+            if not _covered(last, blockers):
+                misses += 1
+        misses = min(misses, p.max_hardening_frames)
+        if misses:
+            logw[IN_PLACE] += misses * math.log(1 - p.p_detect)
+            evidence["old place clear, not seen (frames)"] = float(misses)
+        # A holder that is itself gone at the end does not make the object gone; fine as is.
+        for f, box in occluders:
+            if f < t0 - win or f > end:
+                continue
+            ids = [k for k in logw if isinstance(k, int)]
+            if not ids:
+                continue
+            ov = {k: _box_overlap_at(tracks, k, f, box) for k in ids}
+            named = max(ov, key=lambda k: ov[k])
+            if ov[named] < 0.3:
+                continue
+            n = len(ids)
+            for k in ids:
+                logw[k] += math.log(p.occluder_accuracy if k == named else
+                                    (1 - p.occluder_accuracy) / max(n - 1, 1))
+            evidence[f"occluder answer names track {named}"] = 1.0
+        keys = list(logw)
+        lw = np.array([logw[k] for k in keys])
+        lw = lw - np.logaddexp.reduce(lw)
+        hyps = tuple(sorted((Holder(k, float(np.exp(v))) for k, v in zip(keys, lw)),
+                            key=lambda h: -h.p))
+        out[tv.id] = HolderBelief(track=tv.id, hypotheses=hyps, since=t0, log_evidence=evidence)
+    return out
+
+
+def _box_overlap_at(tracks: Sequence[TrackView], k: int, f: int,
+                    box: NDArray[np.float64]) -> float:
+    for tv in tracks:
+        if tv.id == k:
+            b = tv.box_at(f)
+            return 0.0 if b is None else max(overlap_fraction(b, box), overlap_fraction(box, b))
+    return 0.0
+
+
+def containment_graph(holders: Mapping[int, HolderBelief], min_p: float = 0.01) -> nx.DiGraph:
+    """Edges ``j -> k`` with attribute ``p`` for every holder hypothesis with mass >= ``min_p``."""
+    g = nx.DiGraph()
+    for j, hb in holders.items():
+        g.add_node(j)
+        for h in hb.hypotheses:
+            if h.p >= min_p:
+                g.add_edge(j, h.holder, p=h.p)
+    return g
+
+
+def carrier_distribution(track: int, holders: Mapping[int, HolderBelief],
+                         _depth: int = 0, _path: frozenset[int] = frozenset()) -> dict[int | str, float]:
+    """Distribution of the carrier of ``track`` at the end: track id (whose box answers), or
+    :data:`GONE`. ``IN_PLACE`` resolves to the track itself (its last box answers)."""
+    if track in _path or _depth > 8:
+        return {track: 1.0}
+    hb = holders.get(track)
+    if hb is None:
+        return {track: 1.0}
+    out: dict[int | str, float] = {}
+    for h in hb.hypotheses:
+        if h.holder == GONE:
+            out[GONE] = out.get(GONE, 0.0) + h.p
+        elif h.holder == IN_PLACE:
+            out[track] = out.get(track, 0.0) + h.p
+        else:
+            assert isinstance(h.holder, int)
+            for c, q in carrier_distribution(h.holder, holders, _depth + 1,
+                                             _path | {track}).items():
+                out[c] = out.get(c, 0.0) + h.p * q
+    return out

@@ -1,0 +1,93 @@
+"""Read-only views of what the tracker knows about each object over the whole video.
+
+:class:`TrackView` is the one type the reasoning modules (interaction, containment, identity,
+posterior) read: frames where the track had an estimate, its box there, whether it was seen, its
+class and colour evidence. They never touch the tracker's mutable state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["TrackView", "box_centre", "box_size"]
+
+
+def box_centre(b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Centres ``(..., 2)`` of boxes ``(..., 4)``."""
+    return np.stack([(b[..., 0] + b[..., 2]) / 2, (b[..., 1] + b[..., 3]) / 2], axis=-1)
+
+
+def box_size(b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Sizes ``(..., 2)`` (w, h) of boxes ``(..., 4)``."""
+    return np.stack([b[..., 2] - b[..., 0], b[..., 3] - b[..., 1]], axis=-1)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class TrackView:
+    """One object's history.
+
+    Attributes
+    ----------
+    id : track id.
+    frames : (F,) int, increasing: frames at which the belief stepped while the track existed.
+    boxes : (F, 4) px: the box estimate at those frames (the last seen box while unseen).
+    seen : (F,) bool: a detection was assigned to the track at that frame.
+    class_logp : class word -> log-probability of the track being that class.
+    colors : colour word -> share of the track's detections that named it.
+    """
+
+    id: int
+    frames: NDArray[np.int64]
+    boxes: NDArray[np.float64]
+    seen: NDArray[np.bool_]
+    class_logp: Mapping[str, float] = field(default_factory=dict)
+    colors: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def seen_frames(self) -> NDArray[np.int64]:
+        return self.frames[self.seen]
+
+    @property
+    def seen_boxes(self) -> NDArray[np.float64]:
+        return self.boxes[self.seen]
+
+    @property
+    def first_seen(self) -> int:
+        s = self.seen_frames
+        return int(s[0]) if len(s) else int(self.frames[0])
+
+    @property
+    def last_seen(self) -> int:
+        s = self.seen_frames
+        return int(s[-1]) if len(s) else int(self.frames[0])
+
+    @property
+    def n_seen(self) -> int:
+        return int(self.seen.sum())
+
+    def box_at(self, frame: int, *, seen_only: bool = True) -> NDArray[np.float64] | None:
+        """The box at ``frame``: the last (seen) estimate at or before it, ``None`` before the
+        track began."""
+        fr = self.seen_frames if seen_only else self.frames
+        bx = self.seen_boxes if seen_only else self.boxes
+        i = int(np.searchsorted(fr, frame, side="right")) - 1
+        return None if i < 0 else bx[i]
+
+    def seen_near(self, frame: int, window: int) -> bool:
+        s = self.seen_frames
+        i = np.searchsorted(s, frame - window)
+        return bool(i < len(s) and s[i] <= frame + window)
+
+    def class_p(self, word: str) -> float:
+        lp = self.class_logp.get(word)
+        return 0.0 if lp is None else float(np.exp(lp))
+
+    @property
+    def top_class(self) -> str | None:
+        if not self.class_logp:
+            return None
+        return max(self.class_logp.items(), key=lambda kv: kv[1])[0]

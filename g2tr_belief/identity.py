@@ -1,0 +1,141 @@
+"""The identity belief: log-likelihood over tracks of being the wanted object.
+
+Sources, each a named contribution so that :meth:`Belief.explain` can say which moved the belief:
+the query's class word and attributes against each track's class and colour evidence, ``class``
+answers, ``choice`` answers over visual prompts, and phrase detections. Pure functions.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .history import TrackView, box_centre
+from .likelihoods import ChoiceCard, ClassCard, DetectorCard, choice_loglik, label_loglik
+from .observations import Choice, ClassAnswer, Detections
+from .query import Query
+from .tracking.association import iou_matrix
+
+__all__ = ["IdentityEvidence", "identity_loglik", "SYNONYMS", "class_match"]
+
+#: Words a model may use for the same class.
+SYNONYMS: Mapping[str, frozenset[str]] = {
+    "cup": frozenset({"cup", "mug", "glass"}),
+    "cloth": frozenset({"cloth", "towel", "rag", "napkin"}),
+    "notebook": frozenset({"notebook", "book"}),
+    "marker": frozenset({"marker", "pen"}),
+    "medicine": frozenset({"medicine", "pill", "pills", "bottle of pills", "pill bottle"}),
+    "cube": frozenset({"cube", "block"}),
+}
+
+
+def class_match(word: str) -> frozenset[str]:
+    w = word.lower().strip()
+    for k, syn in SYNONYMS.items():
+        if w == k or w in syn:
+            return syn | {k}
+    return frozenset({w})
+
+
+@dataclass(frozen=True, slots=True)
+class IdentityEvidence:
+    """The identity-relevant records of a log, with the cards that read them."""
+
+    class_answers: tuple[tuple[ClassAnswer, ClassCard], ...] = ()
+    choices: tuple[tuple[Choice, ChoiceCard], ...] = ()
+    phrases: tuple[tuple[Detections, DetectorCard], ...] = ()
+
+
+def _class_p(tv: TrackView, word: str) -> float | None:
+    if not tv.class_logp:
+        return None
+    return min(1.0, sum(tv.class_p(w) for w in class_match(word)))
+
+
+def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvidence,
+                    min_iou: float = 0.5) -> dict[str, NDArray[np.float64]]:
+    """Named log-likelihood contributions over ``tracks``, each of shape (N,)."""
+    n = len(tracks)
+    out: dict[str, NDArray[np.float64]] = {}
+    if n == 0:
+        return out
+    if query.object_class:
+        ps = [_class_p(tv, query.object_class) for tv in tracks]
+        if any(p is not None for p in ps):
+            out[f"class word '{query.object_class}'"] = np.log(
+                np.array([0.05 if p is None else max(p, 0.02) for p in ps]))
+    colours = [a for a in query.attributes if a not in ("left", "right", "top", "bottom",
+                                                         "dirty", "big", "small", "large")]
+    for c in colours:
+        if any(tv.colors for tv in tracks):
+            out[f"colour '{c}'"] = np.log(np.array(
+                [max(tv.colors.get(c, 0.0), 0.03) if tv.colors else 0.1 for tv in tracks]))
+    for side in ("left", "right"):
+        if side in query.attributes:
+            xs = np.array([box_centre(tv.box_at(tv.last_seen))[0] if tv.n_seen else np.nan
+                           for tv in tracks])
+            # a soft ranking among the tracks that fit the other evidence so far
+            base = sum(out.values()) if out else np.zeros(n)
+            order = np.argsort(xs if side == "left" else -xs)
+            lik = np.full(n, 0.05)
+            plausible = [i for i in order if np.isfinite(xs[i]) and base[i] > base.max() - 2.0]
+            for rank, i in enumerate(plausible):
+                lik[i] = max(0.9 * 0.25 ** rank, 0.05)
+            out[f"'{side}'"] = np.log(lik)
+    for i, (ans, card) in enumerate(ev.class_answers):
+        ll = np.array([label_loglik(ans.label, _syn_logp(tv, ans.label), card.accuracy,
+                                    card.n_alternatives) if tv.class_logp else 0.0
+                       for tv in tracks])
+        out[f"class answer '{ans.label}' ({ans.source}) #{i}"] = ll - ll.max()
+    for i, (ch, card) in enumerate(ev.choices):
+        boxes = [tv.box_at(ch.frame) for tv in tracks]
+        matched = np.full(n, -1, dtype=np.int64)
+        have = [k for k, b in enumerate(boxes) if b is not None
+                and tracks[k].seen_near(ch.frame, 30)]
+        if have:
+            iou = iou_matrix(np.array([boxes[k] for k in have]), ch.options)
+            for r, k in enumerate(have):
+                c = int(np.argmax(iou[r]))
+                if iou[r, c] >= min_iou:
+                    matched[k] = c
+        out[f"choice of option {ch.chosen} at frame {ch.frame} ({ch.source}) #{i}"] = \
+            choice_loglik(matched, ch.chosen, len(ch.options), card)
+    if query.object_class:
+        want = class_match(query.object_class)
+        for i, (det, card) in enumerate(ev.phrases):
+            if det.phrase is None or not (set(det.phrase.lower().split()) & want):
+                continue
+            keep = [k for k, lab in enumerate(det.labels) if lab.lower() in want or
+                    set(lab.lower().split()) & want]
+            hit = np.zeros(n, dtype=bool)
+            visible = np.zeros(n, dtype=bool)
+            for k, tv in enumerate(tracks):
+                b = tv.box_at(det.frame)
+                if b is None or not tv.seen_near(det.frame, 5):
+                    continue
+                visible[k] = True
+                if keep and iou_matrix(b[None], det.boxes[keep]).max() >= min_iou:
+                    hit[k] = True
+            if not visible.any():
+                continue
+            pd, acc = card.p_detect, card.label_accuracy
+            wrong = (1 - acc) / max(card.n_labels - 1, 1)
+            ratio_hit = math.log(acc / wrong)
+            ratio_miss = math.log((1 - pd * acc) / (1 - pd * wrong))
+            ll = np.where(hit, ratio_hit, np.where(visible, ratio_miss, 0.0))
+            out[f"phrase '{det.phrase}' at frame {det.frame} ({det.source}) #{i}"] = ll - ll.max()
+    return out
+
+
+def _syn_logp(tv: TrackView, label: str) -> dict[str, float]:
+    """The track's class log-probabilities with synonyms of ``label`` folded into ``label``."""
+    syn = class_match(label)
+    p_syn = sum(tv.class_p(w) for w in syn)
+    d = {w: lp for w, lp in tv.class_logp.items() if w not in syn}
+    if p_syn > 0:
+        d[label] = math.log(min(p_syn, 1.0))
+    return d

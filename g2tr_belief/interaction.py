@@ -1,0 +1,357 @@
+"""Interaction evidence read off the tracks: what appeared, moved, returned, rubbed, turned,
+vanished into what, and what each of those looks like in terms of the query verbs.
+
+A :class:`Segment` is one candidate event: a stretch of frames in which one track was acted on.
+:func:`extract_segments` finds them in :class:`~g2tr_belief.history.TrackView` histories;
+:func:`verb_likelihood` scores how well a segment fits a verb (a likelihood in ``[floor, 1]``) and
+:func:`role_distribution` says which track plays the asked role (the acted-on object, or the
+receiver / container / covered object). All pure functions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .history import TrackView, box_centre, box_size
+
+__all__ = ["Segment", "SegmentParams", "extract_segments", "verb_likelihood",
+           "role_distribution", "CONTAINER_CLASSES", "overlap_fraction"]
+
+#: Class words of objects that can hold or cover others.
+CONTAINER_CLASSES = frozenset({"cup", "box", "bowl", "mug", "basket", "jar", "container", "bin",
+                               "pot", "glass", "tray"})
+
+
+@dataclass(frozen=True, slots=True)
+class SegmentParams:
+    """Thresholds of segment extraction, in seconds and fractions of object size."""
+
+    window_s: float = 0.5  # half-window for displacement
+    move_frac: float = 0.25  # displacement over the window, as a fraction of the object's size
+    move_min_px: float = 6.0
+    merge_gap_s: float = 0.6
+    edge_margin_s: float = 0.6  # births/deaths this close to the ends are not events
+    floor: float = 0.05
+
+
+@dataclass(frozen=True, slots=True)
+class Segment:
+    """One candidate event on one track.
+
+    Attributes
+    ----------
+    track : id of the acted-on track.
+    start, end : frames (inclusive).
+    kind : ``"move"``, ``"appear"`` or ``"vanish"``.
+    displacement : px, centre at ``end`` minus centre at ``start``.
+    path : px, length of the centre path over the segment.
+    reversals : direction reversals along the main axis of motion (rubbing back and forth).
+    aspect_change : ``|log(w/h at end) - log(w/h at start)|``.
+    partners : track id -> probability that it is the other participant (receiver, container,
+        covered object, the object below).
+    partner_kind : what the partner is: ``"beside"`` (closest at the far point, e.g. poured into),
+        ``"under"`` (the segment ended on top of it), ``"into"`` (vanished into it), ``"covered"``
+        (it vanished under this track), ``"replaced"`` (this track appeared where it vanished).
+    """
+
+    track: int
+    start: int
+    end: int
+    kind: str
+    displacement: float = 0.0
+    path: float = 0.0
+    reversals: int = 0
+    aspect_change: float = 0.0
+    size: float = 1.0
+    partners: Mapping[int, float] = field(default_factory=dict)
+    partner_kind: str = ""
+
+
+def overlap_fraction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Area of ``a`` inside ``b`` over the area of ``a`` (boxes (4,))."""
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    return float(iw * ih / max((a[2] - a[0]) * (a[3] - a[1]), 1e-9))
+
+
+def _gap(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+    """Distance between two boxes' edges (0 when they touch or overlap), px."""
+    dx = max(a[0] - b[2], b[0] - a[2], 0.0)
+    dy = max(a[1] - b[3], b[1] - a[3], 0.0)
+    return float(np.hypot(dx, dy))
+
+
+def _moving_intervals(t: NDArray[np.int64], c: NDArray[np.float64], size: float, fps: float,
+                      p: SegmentParams) -> list[tuple[int, int]]:
+    """Frame intervals where the centre moves more than the threshold over the window."""
+    if len(t) < 2:
+        return []
+    w = max(1, int(round(p.window_s * fps)))
+    thr = max(p.move_min_px, p.move_frac * size)
+    lo = np.searchsorted(t, t - w)
+    hi = np.searchsorted(t, t + w, side="right") - 1
+    disp = np.linalg.norm(c[hi] - c[lo], axis=1)
+    moving = disp > thr
+    out: list[tuple[int, int]] = []
+    gap = int(round(p.merge_gap_s * fps))
+    i = 0
+    while i < len(t):
+        if not moving[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(t) and moving[j + 1]:
+            j += 1
+        a, b = int(t[lo[i]]), int(t[hi[j]])
+        if out and a - out[-1][1] <= gap:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+        i = j + 1
+    return out
+
+
+def _reversals(c: NDArray[np.float64], size: float) -> int:
+    if len(c) < 3:
+        return 0
+    d = c - c[0]
+    u, s, vt = np.linalg.svd(d - d.mean(axis=0), full_matrices=False)
+    proj = d @ vt[0]
+    # hysteresis: count turns of at least a fifth of the object's size
+    turns, direction, extreme = 0, 0, proj[0]
+    for x in proj[1:]:
+        if direction >= 0 and x < extreme - 0.2 * size:
+            turns += direction > 0
+            direction, extreme = -1, x
+        elif direction <= 0 and x > extreme + 0.2 * size:
+            turns += direction < 0
+            direction, extreme = 1, x
+        elif (direction >= 0 and x > extreme) or (direction <= 0 and x < extreme):
+            extreme = x
+    return int(turns)
+
+
+def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
+                     params: SegmentParams | None = None) -> list[Segment]:
+    """All candidate events in the tracks, sorted by start frame."""
+    p = params or SegmentParams()
+    by_id = {tv.id: tv for tv in tracks}
+    margin = int(round(p.edge_margin_s * fps))
+    last_frame = max((int(tv.frames[-1]) for tv in tracks if len(tv.frames)), default=0)
+    first_frame = min((int(tv.frames[0]) for tv in tracks if len(tv.frames)), default=0)
+    segs: list[Segment] = []
+    for tv in tracks:
+        if tv.n_seen < 2:
+            continue
+        t, b = tv.seen_frames, tv.seen_boxes
+        c = box_centre(b)
+        size = float(np.median(np.sqrt(np.prod(box_size(b), axis=1))))
+        for a, e in _moving_intervals(t, c, size, fps, p):
+            m = (t >= a) & (t <= e)
+            cs, bs = c[m], b[m]
+            if len(cs) < 2:
+                continue
+            disp = float(np.linalg.norm(cs[-1] - cs[0]))
+            path = float(np.linalg.norm(np.diff(cs, axis=0), axis=1).sum())
+            ar = np.log(np.maximum(box_size(bs)[:, 0], 1e-6) / np.maximum(box_size(bs)[:, 1], 1e-6))
+            far = int(np.argmax(np.linalg.norm(cs - cs[0], axis=1)))
+            partners, kind = _partners_move(tv, by_id, int(t[m][far]), bs[far], bs[-1], e, fps)
+            segs.append(Segment(track=tv.id, start=a, end=e, kind="move", displacement=disp,
+                                path=path, reversals=_reversals(cs, size),
+                                aspect_change=float(abs(ar[-1] - ar[0])), size=size,
+                                partners=partners, partner_kind=kind))
+        # rotation in place shows as a change of aspect without a move
+        ar_all = np.log(box_size(b)[:, 0] / box_size(b)[:, 1])
+        if len(ar_all) >= 4:
+            k = max(2, len(ar_all) // 5)
+            change = float(abs(np.median(ar_all[-k:]) - np.median(ar_all[:k])))
+            if change > 0.2 and not any(s.track == tv.id and s.kind == "move" for s in segs):
+                jump = int(np.argmax(np.abs(np.diff(ar_all)))) if len(ar_all) > 1 else 0
+                segs.append(Segment(track=tv.id, start=int(t[max(jump - 2, 0)]),
+                                    end=int(t[min(jump + 3, len(t) - 1)]), kind="move",
+                                    aspect_change=change, size=size))
+        if tv.first_seen > first_frame + margin:
+            partners, kind = _partners_appear(tv, by_id, fps)
+            segs.append(Segment(track=tv.id, start=max(tv.first_seen - margin, 0),
+                                end=tv.first_seen, kind="appear", size=size, partners=partners,
+                                partner_kind=kind))
+        if tv.last_seen < last_frame - margin:
+            partners, kind = _partners_vanish(tv, by_id, fps)
+            segs.append(Segment(track=tv.id, start=tv.last_seen,
+                                end=min(tv.last_seen + margin, n_frames - 1), kind="vanish",
+                                size=size, partners=partners, partner_kind=kind))
+    segs.sort(key=lambda s: (s.start, s.end, s.track))
+    return segs
+
+
+def _normalise(w: dict[int, float]) -> dict[int, float]:
+    z = sum(w.values())
+    return {k: v / z for k, v in w.items()} if z > 0 else {}
+
+
+def _partners_move(tv: TrackView, by_id: Mapping[int, TrackView], far_frame: int,
+                   far_box: NDArray[np.float64], end_box: NDArray[np.float64], end: int,
+                   fps: float) -> tuple[dict[int, float], str]:
+    """Who the moving track met: the object it ended on (stack, cover), else the one closest at
+    its far point (pour)."""
+    under: dict[int, float] = {}
+    beside: dict[int, float] = {}
+    win = int(round(1.0 * fps))
+    for k, other in by_id.items():
+        if k == tv.id:
+            continue
+        ob = other.box_at(end)
+        if ob is not None:
+            ov = overlap_fraction(ob, end_box)
+            if ov > 0.3:
+                # it ended on top of `other`: covered if other vanished then, else stacked on
+                vanished = other.last_seen <= end + win and other.last_seen >= far_frame - win
+                under[k] = ov * (2.0 if vanished else 1.0)
+        fb = other.box_at(far_frame)
+        if fb is not None:
+            g = _gap(far_box, fb)
+            scale = max(0.5 * np.sqrt((far_box[2] - far_box[0]) * (far_box[3] - far_box[1])), 5.0)
+            beside[k] = float(np.exp(-g / scale))
+    if under:
+        vanished_any = any(by_id[k].last_seen <= end + win for k in under)
+        return _normalise(under), "covered" if vanished_any else "under"
+    return _normalise({k: v for k, v in beside.items() if v > 1e-3}), "beside"
+
+
+def _partners_vanish(tv: TrackView, by_id: Mapping[int, TrackView],
+                     fps: float) -> tuple[dict[int, float], str]:
+    """Containers the track vanished into or under."""
+    last = tv.box_at(tv.last_seen)
+    assert last is not None  # tracks with seen frames only
+    win = int(round(1.0 * fps))
+    w: dict[int, float] = {}
+    for k, other in by_id.items():
+        if k == tv.id:
+            continue
+        best = 0.0
+        for f in (tv.last_seen, tv.last_seen + win // 2, tv.last_seen + win):
+            ob = other.box_at(f)
+            if ob is not None and other.seen_near(f, win):
+                best = max(best, overlap_fraction(last, ob))
+        if best > 0.3:
+            w[k] = best
+    return _normalise(w), "into"
+
+
+def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
+                     fps: float) -> tuple[dict[int, float], str]:
+    """A track that vanished where this one appeared (replaced it)."""
+    first = tv.box_at(tv.first_seen)
+    assert first is not None
+    win = int(round(3.0 * fps))
+    w: dict[int, float] = {}
+    for k, other in by_id.items():
+        if k == tv.id or other.n_seen == 0:
+            continue
+        if tv.first_seen - win <= other.last_seen <= tv.first_seen:
+            ob = other.box_at(other.last_seen)
+            assert ob is not None
+            g = _gap(first, ob)
+            scale = max(0.5 * np.sqrt((first[2] - first[0]) * (first[3] - first[1])), 5.0)
+            w[k] = float(np.exp(-g / scale))
+    return _normalise({k: v for k, v in w.items() if v > 0.05}), "replaced"
+
+
+# Which segment shapes fit which verb: likelihood of the segment's look given the verb.
+def verb_likelihood(seg: Segment, verb: str | None, floor: float = 0.05) -> float:
+    """``p(segment looks like this | it is the event "verb")``, in ``[floor, 1]``."""
+    if verb is None:
+        return 1.0
+    size = max(seg.size, 1.0)
+    moved = seg.kind == "move" and seg.displacement > 0.5 * size
+    returned = seg.kind == "move" and seg.path > 1.5 * size and seg.displacement < 0.5 * seg.path
+    rubbed = returned and seg.reversals >= 2
+    rotated = seg.aspect_change > 0.2 and seg.displacement < 0.5 * size
+    appear, vanish = seg.kind == "appear", seg.kind == "vanish"
+    on_top = seg.partner_kind in ("under", "covered")
+    hi, mid, lo = 1.0, 0.5, 0.15
+    table: dict[str, float]
+    if verb in ("move", "push", "pick_place", "place", "hold"):
+        table = {"moved": hi, "appear": hi if verb in ("place", "pick_place") else mid,
+                 "returned": lo, "rubbed": floor, "rotated": lo, "vanish": lo}
+    elif verb == "drop":
+        table = {"moved": hi, "appear": hi, "returned": lo, "rubbed": floor, "rotated": lo,
+                 "vanish": floor}
+    elif verb == "wipe":
+        table = {"rubbed": hi, "returned": mid, "moved": lo, "appear": floor, "vanish": floor,
+                 "rotated": floor}
+    elif verb == "pour":
+        table = {"returned": hi, "rubbed": lo, "moved": lo, "rotated": mid, "appear": floor,
+                 "vanish": floor}
+    elif verb == "rotate":
+        table = {"rotated": hi, "moved": lo, "returned": lo, "rubbed": floor, "appear": floor,
+                 "vanish": floor}
+    elif verb in ("put_in",):
+        table = {"vanish": hi if seg.partners else lo, "moved": mid if on_top else lo,
+                 "returned": floor, "rubbed": floor, "rotated": floor, "appear": floor}
+    elif verb == "cover":
+        table = {"moved": hi if seg.partner_kind == "covered" else lo, "vanish": lo,
+                 "returned": floor, "rubbed": floor, "rotated": floor, "appear": floor}
+    elif verb == "stack":
+        table = {"moved": hi if on_top else lo, "appear": mid, "returned": floor,
+                 "rubbed": floor, "rotated": floor, "vanish": floor}
+    elif verb in ("uncover", "take_out"):
+        table = {"moved": hi, "appear": hi, "returned": lo, "rubbed": floor, "rotated": floor,
+                 "vanish": floor}
+    elif verb == "swap":
+        table = {"moved": hi, "returned": lo, "appear": floor, "vanish": floor, "rubbed": floor,
+                 "rotated": floor}
+    elif verb == "replace":
+        table = {"appear": hi if seg.partner_kind == "replaced" and seg.partners else mid,
+                 "moved": lo, "returned": floor, "rubbed": floor, "rotated": floor,
+                 "vanish": floor}
+    elif verb == "near":
+        table = {"moved": hi, "appear": hi, "returned": lo, "rubbed": floor, "rotated": floor,
+                 "vanish": floor}
+    else:
+        table = {"moved": mid, "appear": mid, "returned": mid, "rubbed": mid, "rotated": mid,
+                 "vanish": mid}
+    if rubbed:
+        key = "rubbed"
+    elif returned:
+        key = "returned"
+    elif rotated and not moved:
+        key = "rotated"
+    elif moved:
+        key = "moved"
+    elif appear:
+        key = "appear"
+    elif vanish:
+        key = "vanish"
+    else:
+        return floor
+    return max(floor, table.get(key, floor))
+
+
+def role_distribution(seg: Segment, verb: str | None, role: str,
+                      eps: float = 0.02) -> dict[int, float]:
+    """Which track plays ``role`` in the event ``seg``: track id -> probability.
+
+    The acted-on track is the ``object``; the ``target`` is the segment's partner (receiver of a
+    pour, container of a put_in, object covered or stacked on). A vanish segment's acted-on track
+    went *into* its partner, so for put_in the roles read the other way round. Mass ``eps`` stays
+    with the other role's track, so a misread segment costs probability, not the answer.
+    """
+    if role == "target" and seg.partners:
+        d = {k: (1 - eps) * v for k, v in seg.partners.items()}
+        d[seg.track] = d.get(seg.track, 0.0) + eps
+        return d
+    if role == "target":
+        return {seg.track: 1.0} if verb in ("cover",) and seg.kind == "vanish" else {}
+    if verb == "cover" and seg.kind == "vanish" and seg.partners:
+        # the cover event seen from the covered object: the cup that covered it is the object
+        d = {k: (1 - eps) * v for k, v in seg.partners.items()}
+        d[seg.track] = d.get(seg.track, 0.0) + eps
+        return d
+    return {seg.track: 1.0}

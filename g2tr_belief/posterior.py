@@ -1,0 +1,307 @@
+"""Answering a query: the joint posterior over (event, target) and the MAP box at the last frame.
+
+With ``s`` a candidate event (a :class:`~g2tr_belief.interaction.Segment`, or *none of them*)
+and ``j`` a track::
+
+    log p(j, s) = identity(j) + log p(s) + log p(j | s)
+    log p(s)    = log ordinal_prior(s) + log verb_lik(s) + log p(time answers | s) + relations(s)
+
+``p(time answers | s)`` averages the event-time likelihood over the segment's frames; ``p(j | s)``
+is the role distribution (the acted-on track, or the receiver / container). The target's
+carrier at the last frame (the containment graph) turns ``p(j)`` into mass over boxes; mass on
+coinciding boxes is summed; the MAP box is the one with most mass and ``p`` is that mass.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.special import logsumexp
+
+from .containment import GONE, HolderBelief, carrier_distribution
+from .event_time import interval_logmass, normalise
+from .history import TrackView
+from .identity import class_match
+from .interaction import Segment, role_distribution, verb_likelihood
+from .query import Query, _noun_phrase
+from .tracking.association import iou_matrix
+
+__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query"]
+
+
+@dataclass(frozen=True, slots=True)
+class PosteriorParams:
+    pad_s: float = 1.0  # an event answer may fall this far outside the segment
+    p_no_event: float = 0.02  # prior mass of "none of the segments is the event"
+    ordinal_other: float = 0.05  # weight of a segment that is not the asked ordinal
+    event_threshold: float = 0.45  # verb x role plausibility for a segment to count as an event
+    same_box_iou: float = 0.9  # boxes this similar are one answer
+
+
+@dataclass(frozen=True, slots=True)
+class Candidate:
+    """One answer: the object ``id`` (``"t<track>"``), its mass ``p``, its ``box`` at the answer
+    frame (or ``None`` when it left the view) and the ``carrier`` whose box that is."""
+
+    id: str
+    p: float
+    box: tuple[float, float, float, float] | None
+    carrier: str | None
+
+    def to_dict(self) -> dict[str, object]:
+        return {"id": self.id, "p": self.p, "box": None if self.box is None else list(self.box),
+                "carrier": self.carrier}
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Posterior:
+    """The answer to one query, with what it rests on."""
+
+    query: Query
+    frame: int
+    fps: float
+    candidates: tuple[Candidate, ...]
+    target_p: Mapping[int, float]
+    event_logp: NDArray[np.float64]  # (n_frames,) log-probability of the event frame
+    segment_p: tuple[tuple[Segment, float], ...]
+    contributions: Mapping[str, NDArray[np.float64]]
+    track_ids: tuple[int, ...]
+    holders: Mapping[int, HolderBelief] = field(default_factory=dict)
+
+    @property
+    def box(self) -> tuple[float, float, float, float] | None:
+        return self.candidates[0].box if self.candidates else None
+
+    @property
+    def p(self) -> float:
+        return self.candidates[0].p if self.candidates else 0.0
+
+    @property
+    def event_seconds(self) -> float | None:
+        if self.query.verb is None or not np.isfinite(self.event_logp).any():
+            return None
+        return float(np.argmax(self.event_logp)) / self.fps
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``g2tr ground --json`` object of CONTRACT.md §4."""
+        return {"frame": self.frame, "box": None if self.box is None else list(self.box),
+                "p": self.p, "candidates": [c.to_dict() for c in self.candidates],
+                "event_seconds": self.event_seconds}
+
+
+def _words_match(tv: TrackView, words: str) -> float:
+    """How well a track fits a phrase like "green cube": class and colour evidence, in [0, 1]."""
+    cls, attrs = _noun_phrase(words)
+    s = 1.0
+    if cls is not None and tv.class_logp:
+        s *= max(min(1.0, sum(tv.class_p(w) for w in class_match(cls))), 0.02)
+    elif cls is not None:
+        s *= 0.3
+    for a in attrs:
+        s *= max(tv.colors.get(a, 0.0), 0.03) if tv.colors else 0.3
+    return s
+
+
+def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[int, TrackView],
+                       id_logp: Mapping[int, float], time_ll: NDArray[np.float64] | None,
+                       fps: float, p: PosteriorParams,
+                       sub: Sequence[tuple[Segment, float]] | None = None) -> NDArray[np.float64]:
+    """``log p(s)`` (unnormalised) for each segment."""
+    verb = query.verb
+    pad = int(round(p.pad_s * fps))
+    lp = np.array([math.log(verb_likelihood(s, verb)) for s in segs])
+    # plausibility of the asked role's track under the identity evidence, for ordinal counting
+    if query.ordinal is not None and len(segs):
+        idp = {k: math.exp(v) for k, v in id_logp.items()}
+        top = max(idp.values()) if idp else 1.0
+        plaus = np.array([verb_likelihood(s, verb) * sum(
+            q * idp.get(k, 0.0) / top for k, q in role_distribution(s, verb, query.role).items())
+            for s in segs])
+        is_event = plaus >= p.event_threshold * plaus.max() if plaus.max() > 0 else plaus > 0
+        # one event per track within a second: a carry, a set-down and an appearance are one
+        events: list[int] = []
+        for i in np.argsort([s.start for s in segs], kind="stable"):
+            if not is_event[i]:
+                continue
+            s = segs[i]
+            if events and any(segs[e].track == s.track and s.start - segs[e].end <= fps
+                              for e in events):
+                continue
+            events.append(int(i))
+        if events:
+            k = query.ordinal
+            pick = events[k - 1] if 0 < k <= len(events) else events[-1] if k == -1 else None
+            w = np.full(len(segs), math.log(p.ordinal_other))
+            if pick is not None:
+                # the picked event and segments of the same track close to it
+                for i, s in enumerate(segs):
+                    ps = segs[pick]
+                    if i == pick or (s.track == ps.track and abs(s.start - ps.start) <= 2 * fps):
+                        w[i] = 0.0
+            lp = lp + w
+    if time_ll is not None:
+        lp = lp + np.array([interval_logmass(time_ll, s.start - pad, s.end + pad) for s in segs])
+    for rel in query.relations:
+        if rel.kind == "near" and isinstance(rel.ref, str):
+            w = []
+            for s in segs:
+                me = tracks[s.track].box_at(s.end)
+                best = 0.03
+                for k, tv in tracks.items():
+                    if k == s.track or me is None:
+                        continue
+                    ob = tv.box_at(s.end)
+                    if ob is None:
+                        continue
+                    g = max(0.0, float(np.hypot(max(me[0] - ob[2], ob[0] - me[2], 0),
+                                                max(me[1] - ob[3], ob[1] - me[3], 0))))
+                    scale = max(math.sqrt((me[2] - me[0]) * (me[3] - me[1])), 10.0)
+                    best = max(best, _words_match(tv, rel.ref) * math.exp(-g / scale))
+                w.append(math.log(best))
+            lp = lp + np.array(w)
+        elif rel.kind in ("replaced", "source") and isinstance(rel.ref, str):
+            w = []
+            for s in segs:
+                if rel.kind == "source":
+                    v = _words_match(tracks[s.track], rel.ref)
+                else:
+                    v = sum(q * _words_match(tracks[k], rel.ref) for k, q in s.partners.items()) \
+                        if s.partner_kind == "replaced" else 0.0
+                w.append(math.log(max(v, 0.03)))
+            lp = lp + np.array(w)
+        elif rel.kind in ("after", "before") and sub is not None:
+            w = []
+            for s in segs:
+                if rel.kind == "after":
+                    m = sum(q for s2, q in sub if s2.end <= s.start + fps)
+                else:
+                    m = sum(q for s2, q in sub if s2.start >= s.end - fps)
+                w.append(math.log(max(m, 0.03)))
+            lp = lp + np.array(w)
+    return lp
+
+
+def segment_posterior(segs: Sequence[Segment], query: Query, tracks: Mapping[int, TrackView],
+                      id_logp: Mapping[int, float], time_ll: NDArray[np.float64] | None,
+                      fps: float, p: PosteriorParams,
+                      sub: Sequence[tuple[Segment, float]] | None = None) -> list[tuple[Segment, float]]:
+    """``p(s | evidence)`` over segments of a (sub-)query, by its verb and role alone."""
+    if not segs:
+        return []
+    lp = _segment_log_prior(segs, query, tracks, id_logp, time_ll, fps, p, sub)
+    role_lp = np.array([logsumexp([math.log(max(q, 1e-300)) + id_logp.get(k, -np.inf)
+                                   for k, q in role_distribution(s, query.verb, query.role).items()]
+                                  or [-np.inf]) for s in segs])
+    post = normalise(lp + role_lp)
+    return [(s, float(math.exp(v))) for s, v in zip(segs, post) if np.isfinite(v)]
+
+
+def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
+                 contributions: Mapping[str, NDArray[np.float64]],
+                 time_ll: NDArray[np.float64] | None, holders: Mapping[int, HolderBelief],
+                 frame: int, n_frames: int, fps: float,
+                 params: PosteriorParams | None = None,
+                 sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None) -> Posterior:
+    """The posterior of ``query`` given everything the belief holds (see the module docstring)."""
+    p = params or PosteriorParams()
+    by_id = {tv.id: tv for tv in tracks}
+    ids = [tv.id for tv in tracks]
+    n = len(ids)
+    id_ll = np.zeros(n)
+    for v in contributions.values():
+        id_ll = id_ll + v
+    id_logp = {k: float(v) for k, v in zip(ids, id_ll)}
+    pad = int(round(p.pad_s * fps))
+    flat_time = time_ll if time_ll is not None else np.zeros(n_frames)
+    seg_post: list[tuple[Segment, float]] = []
+    if n == 0:
+        target_lp = np.zeros(0)
+        event_lp = normalise(flat_time.copy())
+    elif query.verb is None:
+        target_lp = normalise(id_ll.copy())
+        event_lp = np.full(n_frames, -np.inf)
+    else:
+        sub = None
+        for r, rel in enumerate(query.relations):
+            if rel.kind in ("after", "before") and isinstance(rel.ref, Query):
+                sub_ll = None if sub_time_ll is None else sub_time_ll.get(r)
+                sub_id = {k: 0.0 for k in ids}
+                sub = segment_posterior(segs, rel.ref, by_id, sub_id, sub_ll, fps, p)
+        seg_lp = _segment_log_prior(segs, query, by_id, id_logp, time_ll, fps, p, sub) \
+            if segs else np.zeros(0)
+        # "none of the segments": the target is any track, the event any frame
+        none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
+        joint: list[tuple[int, int, float]] = []  # (segment index or -1, track index, log p)
+        index = {k: i for i, k in enumerate(ids)}
+        for si, s in enumerate(segs):
+            for k, q in role_distribution(s, query.verb, query.role).items():
+                if k in index and q > 0:
+                    joint.append((si, index[k], seg_lp[si] + math.log(q) + id_ll[index[k]]))
+        for i in range(n):
+            joint.append((-1, i, none_lp - math.log(n) + id_ll[i]))
+        jl = np.array([x[2] for x in joint])
+        z = logsumexp(jl)
+        jl = jl - z
+        target_lp = np.full(n, -np.inf)
+        seg_mass = np.zeros(len(segs))
+        none_mass = 0.0
+        for (si, ti, _), v in zip(joint, jl):
+            target_lp[ti] = np.logaddexp(target_lp[ti], v)
+            if si >= 0:
+                seg_mass[si] += math.exp(v)
+            else:
+                none_mass += math.exp(v)
+        seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass)]
+        # event frame: each segment spreads its mass over its padded span, times the answers
+        lik = np.full(n_frames, none_mass / n_frames)
+        for s, m in seg_post:
+            a, b = max(s.start - pad, 0), min(s.end + pad, n_frames - 1)
+            if b >= a and m > 0:
+                lik[a:b + 1] += m / (b - a + 1)
+        with np.errstate(divide="ignore"):
+            event_lp = normalise(np.log(lik) + flat_time)
+    target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp)}
+    # carriers at the answer frame, and mass over coinciding boxes
+    groups: list[dict[str, object]] = []
+    for k in ids:
+        pk = target_p.get(k, 0.0)
+        if pk <= 0:
+            continue
+        for c, q in carrier_distribution(k, holders).items():
+            mass = pk * q
+            if mass <= 0:
+                continue
+            if c == GONE:
+                box = None
+            else:
+                b = by_id[c].box_at(frame) if isinstance(c, int) else None
+                box = None if b is None else tuple(float(x) for x in b)
+            _add(groups, k, c, box, mass, p.same_box_iou)
+    groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
+    cands = tuple(Candidate(id=f"t{g['top']}", p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
+                            box=g["box"], carrier=None if g["carrier"] == GONE  # type: ignore[arg-type]
+                            else f"t{g['carrier']}") for g in groups)
+    return Posterior(query=query, frame=frame, fps=fps, candidates=cands, target_p=target_p,
+                     event_logp=event_lp, segment_p=tuple(seg_post), contributions=contributions,
+                     track_ids=tuple(ids), holders=holders)
+
+
+def _add(groups: list[dict[str, object]], k: int, c: int | str, box: tuple[float, ...] | None,
+         mass: float, same_iou: float) -> None:
+    for g in groups:
+        gb = g["box"]
+        same = (gb is None and box is None) or (
+            gb is not None and box is not None and
+            iou_matrix(np.array(gb)[None], np.array(box)[None])[0, 0] >= same_iou)
+        if same:
+            g["p"] = float(g["p"]) + mass  # type: ignore[arg-type]
+            by = g["by"]
+            assert isinstance(by, dict)
+            by[k] = by.get(k, 0.0) + mass
+            g["top"] = max(by, key=lambda t: by[t])
+            return
+    groups.append({"box": box, "carrier": c, "p": mass, "by": {k: mass}, "top": k})
