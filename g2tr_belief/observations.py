@@ -580,7 +580,9 @@ def parse_log_lines(lines: Iterable[bytes | str], *, file: str | None = None,
                 continue
             saw_any = True
             try:
-                d = json.loads(text, parse_constant=_reject_constant)
+                # NaN/Infinity parse here and are refused by the field validators, which can
+                # name the field
+                d = json.loads(text)
             except json.JSONDecodeError as e:
                 raise LogError(f"not valid JSON ({e.msg} at column {e.colno}); truncated line?") \
                     from None
@@ -605,10 +607,6 @@ def parse_log_lines(lines: Iterable[bytes | str], *, file: str | None = None,
     if video is None:
         raise LogError("no 'video' line", file=file)
     return ObservationLog(video=video, records=tuple(records), path=file, dropped=tuple(dropped))
-
-
-def _reject_constant(name: str) -> Any:
-    raise LogError(f"{name} is not a finite number")
 
 
 def read_log(path: str | os.PathLike[str], *, lenient: bool = False) -> ObservationLog:
