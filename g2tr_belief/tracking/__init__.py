@@ -11,8 +11,24 @@ from g2tr_belief.tracking.kalman import (
     update,
     z_to_box,
 )
+from g2tr_belief.tracking.tracker import (
+    MultiObjectTracker,
+    RunSwitch,
+    StepResult,
+    TrackerError,
+    TrackerParams,
+    TrackHistory,
+    TrackStatus,
+)
 
 __all__ = [
+    "MultiObjectTracker",
+    "RunSwitch",
+    "StepResult",
+    "TrackerError",
+    "TrackerParams",
+    "TrackHistory",
+    "TrackStatus",
     "CVModel",
     "associate",
     "box_to_z",

@@ -1,0 +1,338 @@
+"""The multi-object tracker: identities, lifecycle, runs, checkpoint, numerical health."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from g2tr_belief.tracking import (
+    MultiObjectTracker,
+    StepResult,
+    TrackerError,
+    TrackerParams,
+    TrackStatus,
+    cv_model,
+    predict,
+    update,
+)
+
+
+def box(cx: float, cy: float, w: float = 40.0, h: float = 40.0) -> list[float]:
+    return [cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2]
+
+
+def step_boxes(t: MultiObjectTracker, frame: int, boxes: list[list[float]], **kw) -> StepResult:
+    b = np.array(boxes, dtype=np.float64).reshape(-1, 4)
+    return t.step(frame, b, np.full(len(b), 0.9), **kw)
+
+
+def test_two_crossing_objects_keep_ids(rng: np.random.Generator) -> None:
+    t = MultiObjectTracker()
+    ids_a, ids_b = [], []
+    for f in range(60):
+        # A moves right, B left; their 40 px boxes pass 8 px apart at f = 25 (IoU 0.67).
+        a = box(100 + 4 * f, 200)
+        b = box(300 - 4 * f, 208)
+        dets = np.array([a, b]) + rng.normal(0, 1.0, (2, 4))
+        r = t.step(f, dets, np.array([0.9, 0.9]))
+        ids_a.append(r.det_track[0])
+        ids_b.append(r.det_track[1])
+    assert len(set(ids_a)) == 1 and len(set(ids_b)) == 1
+    assert ids_a[0] != ids_b[0]
+    assert np.all(t.status == TrackStatus.CONFIRMED)
+
+
+@pytest.mark.parametrize("speed", [0.0, 2.0])
+def test_hidden_object_reappearing_in_place_gets_old_id(speed: float) -> None:
+    t = MultiObjectTracker()
+    for f in range(20):
+        r = step_boxes(t, f, [box(200 + speed * f, 200)])
+    tid = int(r.det_track[0])
+    last_cx = 200 + speed * 19
+    dormant_at = None
+    for f in range(20, 50):  # hidden for 30 frames
+        r = step_boxes(t, f, [])
+        assert r.unseen.tolist() == [tid]
+        if r.dormant.size:
+            dormant_at = f
+    p = t.params
+    assert dormant_at == 19 + p.max_coast + 1
+    assert t.status.tolist() == [TrackStatus.DORMANT]
+    # Dormant: frozen at the last box estimated from a detection.
+    np.testing.assert_allclose(t.boxes_at_current()[0], t.box_at(tid, 19), atol=1e-9)
+    r = step_boxes(t, 50, [box(last_cx + 3, 201)])
+    assert r.det_track.tolist() == [tid]
+    assert r.reacquired.tolist() == [tid]
+    assert t.status.tolist() == [TrackStatus.CONFIRMED]
+    # A box far away is a new object, not the dormant one.
+    r = step_boxes(t, 51, [box(last_cx + 3, 201), box(600, 400)])
+    assert r.det_track[0] == tid and r.det_track[1] not in (tid, -1)
+    assert r.born.tolist() == [r.det_track[1]]
+
+
+def test_clutter_dies(rng: np.random.Generator) -> None:
+    t = MultiObjectTracker()
+    died = 0
+    for f in range(200):
+        k = rng.poisson(2.0)
+        c = rng.uniform(0, 600, (k, 2))
+        dets = [box(x, y, 30, 30) for x, y in c]
+        r = step_boxes(t, f, dets)
+        died += r.died.size
+    assert not np.any(t.status == TrackStatus.CONFIRMED)
+    assert len(t) <= 8  # only this and last frame's tentative tracks remain
+    assert died >= 300
+
+
+def test_permuting_detections_gives_same_ids(rng: np.random.Generator) -> None:
+    frames = []
+    for f in range(80):
+        dets = [box(100 + 3 * f, 100 + 2 * f), box(500 - 3 * f, 120 + 2 * f), box(300, 300 + f, 60, 30)]
+        dets = np.array(dets) + rng.normal(0, 1.5, (3, 4))
+        keep = rng.random(3) < 0.85
+        clutter = np.array([box(*rng.uniform(0, 600, 2), 25, 25) for _ in range(rng.poisson(1.0))])
+        frames.append(np.concatenate([dets[keep], clutter.reshape(-1, 4)]))
+    t1, t2 = MultiObjectTracker(), MultiObjectTracker()
+    for f, d in enumerate(frames):
+        perm = rng.permutation(len(d))
+        r1 = t1.step(f, d, np.full(len(d), 0.8))
+        r2 = t2.step(f, d[perm], np.full(len(d), 0.8))
+        np.testing.assert_array_equal(r2.det_track, r1.det_track[perm])
+        np.testing.assert_array_equal(r2.seen, r1.seen)
+        np.testing.assert_array_equal(r2.unseen, r1.unseen)
+    np.testing.assert_array_equal(np.sort(t1.track_ids), np.sort(t2.track_ids))
+
+
+def test_run_ids_keep_a_run_on_its_track() -> None:
+    t = MultiObjectTracker()
+    for f in range(10):
+        r = step_boxes(t, f, [box(100, 100), box(160, 100)], run_ids=np.array([7, -1]))
+    a, b = int(r.det_track[0]), int(r.det_track[1])
+    assert t.run_of(a) == 7 and t.run_of(b) == -1
+    # One detection from run 7 between the two, nearer b: without the run it goes to b.
+    free = MultiObjectTracker()
+    for f in range(10):
+        free.step(f, np.array([box(100, 100), box(160, 100)]), np.array([0.9, 0.9]))
+    assert free.step(10, np.array([box(150, 100)]), np.array([0.9])).det_track.tolist() == [b]
+    r = step_boxes(t, 10, [box(150, 100)], run_ids=np.array([7]))
+    assert r.det_track.tolist() == [a]
+    assert r.switches == ()
+    # The run jumps implausibly far: it starts a new track and the switch is recorded.
+    r = step_boxes(t, 11, [box(600, 500)], run_ids=np.array([7]))
+    new = int(r.det_track[0])
+    assert new not in (a, b)
+    assert len(r.switches) == 1
+    sw = r.switches[0]
+    assert (sw.frame, sw.run_id, sw.from_track, sw.to_track) == (11, 7, a, new)
+    assert t.run_of(new) == 7 and t.run_of(a) == -1
+
+
+def test_tracker_update_equals_kalman_functions() -> None:
+    p = TrackerParams()
+    t = MultiObjectTracker(p)
+    z0 = np.array([200.0, 150.0, 40.0, 90.0])
+    t.step(0, np.array([[180.0, 105.0, 220.0, 195.0]]), np.array([0.9]))
+    tid = int(t.track_ids[0])
+    x, P = t.state_of(tid)
+    s = math.sqrt(40.0 * 90.0)
+    np.testing.assert_array_equal(x, np.concatenate([z0, np.zeros(4)]))
+    np.testing.assert_allclose(np.diag(P), s * s * np.array([0.1] * 8) ** 2, rtol=1e-14)
+    det = np.array([[183.0, 104.0, 224.0, 196.0]])
+    t.step(1, det, np.array([0.9]))
+    F, Q, H = cv_model(1.0, (p.accel_std_pos, p.accel_std_pos, p.accel_std_size, p.accel_std_size), scale=s)
+    xp, Pp = predict(x, P, F, Q)
+    sp = math.sqrt(xp[2] * xp[3])
+    R = np.diag((sp * np.array([p.meas_std_pos, p.meas_std_pos, p.meas_std_size, p.meas_std_size])) ** 2)
+    z = np.array([203.5, 150.0, 41.0, 92.0])
+    xr, Pr, _ = update(xp, Pp, z, H, R)
+    x1, P1 = t.state_of(tid)
+    np.testing.assert_allclose(x1, xr, rtol=1e-13, atol=1e-10)
+    np.testing.assert_allclose(P1, Pr, rtol=1e-12, atol=1e-10)
+
+
+def test_lifecycle_confirmation_and_history() -> None:
+    t = MultiObjectTracker()
+    r0 = step_boxes(t, 0, [box(100, 100)])
+    tid = int(r0.born[0])
+    assert t.status.tolist() == [TrackStatus.TENTATIVE]
+    step_boxes(t, 1, [box(101, 100)])
+    r2 = step_boxes(t, 2, [box(102, 100)])
+    assert r2.confirmed.tolist() == [tid]
+    step_boxes(t, 3, [])
+    assert t.status.tolist() == [TrackStatus.COASTING]
+    h = t.history(tid)
+    np.testing.assert_array_equal(h.frames, [0, 1, 2, 3])
+    np.testing.assert_array_equal(h.seen, [True, True, True, False])
+    np.testing.assert_array_equal(h.boxes[0], box(100, 100))
+    np.testing.assert_array_equal(t.box_at(tid, 0), box(100, 100))
+    assert t.box_at(tid, -1) is None
+    np.testing.assert_array_equal(t.box_at(tid, 99), t.boxes_at_current()[0])
+
+
+def test_set_box_freezes_and_release() -> None:
+    t = MultiObjectTracker()
+    for f in range(5):
+        step_boxes(t, f, [box(100, 100), box(300, 100, 80, 80)])
+    ball, cup = (int(i) for i in t.track_ids)
+    cup_box = t.boxes_at_current()[1].copy()
+    t.set_box(ball, cup_box)
+    assert t.frozen.tolist() == [True, False]
+    # While held, the ball's box is the cup's and does not move on its own.
+    for f in range(5, 40):
+        cup_box = np.array(box(300 + 2 * (f - 4), 100, 80, 80))
+        r = step_boxes(t, f, [cup_box.tolist()])
+        assert r.det_track.tolist() == [cup]
+        t.set_box(ball, t.boxes_at_current()[1])
+    np.testing.assert_allclose(t.box_at(ball, 39), t.boxes_at_current()[1])
+    assert t.status[0] != TrackStatus.TENTATIVE
+    t.release(ball)
+    assert t.frozen.tolist() == [False, False]
+    assert t.status[0] == TrackStatus.DORMANT
+    # Released at the cup's box, it is re-identified when seen near there.
+    cx = 0.5 * (t.boxes_at_current()[0, 0] + t.boxes_at_current()[0, 2])
+    r = step_boxes(t, 40, [box(cx + 2, 100, 40, 40), box(300 + 2 * 36, 100, 80, 80)])
+    assert r.det_track.tolist() == [ball, cup]
+    assert r.reacquired.tolist() == [ball]
+
+
+def test_class_logp_closed_form() -> None:
+    p = TrackerParams(class_accuracy=0.8, class_alternatives=10)
+    t = MultiObjectTracker(p)
+    labels = ["cup", "cup", "bowl", "cup"]
+    for f, w in enumerate(labels):
+        r = t.step(f, np.array([box(100, 100)]), np.array([0.9]), labels=[w])
+    lp = t.class_logp(int(r.det_track[0]))
+    # Likelihoods: cup 0.8^3 (0.02)^1, bowl 0.8 (0.02)^3, normalised over {cup, bowl}.
+    lc, lb = 3 * math.log(0.8) + math.log(0.02), math.log(0.8) + 3 * math.log(0.02)
+    norm = np.logaddexp(lc, lb)
+    assert lp["cup"] == pytest.approx(lc - norm, abs=1e-12)
+    assert lp["bowl"] == pytest.approx(lb - norm, abs=1e-12)
+    assert t.vocabulary == ("cup", "bowl")
+
+
+def test_class_and_appearance_decide_between_equal_boxes() -> None:
+    t = MultiObjectTracker()
+    red, blue = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    for f in range(6):
+        r = t.step(f, np.array([box(100, 100), box(150, 100)]), np.array([0.9, 0.9]),
+                   labels=["cup", "ball"], appearance=np.stack([red, blue]))
+    cup, ball = (int(i) for i in r.det_track)
+    np.testing.assert_allclose(t.appearance(cup), red)
+    # Both hide; they reappear swapped in place: class and colour follow the objects.
+    for f in range(6, 30):
+        t.step(f, np.zeros((0, 4)), np.zeros(0))
+    r = t.step(30, np.array([box(100, 100), box(150, 100)]), np.array([0.9, 0.9]),
+               labels=["ball", "cup"], appearance=np.stack([blue, red]))
+    assert r.det_track.tolist() == [ball, cup]
+
+
+def _stream(rng: np.random.Generator, frames: int) -> list[tuple[np.ndarray, np.ndarray, list[str], np.ndarray]]:
+    out = []
+    pos = np.array([[100.0, 100.0], [400.0, 300.0], [250.0, 400.0]])
+    vel = np.array([[2.0, 0.5], [-1.5, 1.0], [0.0, -1.0]])
+    names = ["cup", "ball", "box"]
+    cols = np.eye(3)
+    for f in range(frames):
+        pos = pos + vel
+        keep = rng.random(3) < 0.85
+        if 20 <= f < 50:
+            keep[0] = False
+        b = np.array([box(x, y) for x, y in pos]) + rng.normal(0, 1.0, (3, 4))
+        k = rng.poisson(0.5)
+        c = np.array([box(*rng.uniform(0, 500, 2), 20, 20) for _ in range(k)]).reshape(-1, 4)
+        boxes = np.concatenate([b[keep], c])
+        labels = [n for n, kk in zip(names, keep, strict=True) if kk] + ["cup"] * k
+        app = np.concatenate([cols[keep] + 0.05, np.full((k, 3), 0.3)])
+        out.append((boxes, rng.uniform(0.4, 1.0, len(boxes)), labels, app))
+    return out
+
+
+@pytest.mark.parametrize("fmt", ["npz", "json"])
+def test_checkpoint_round_trip_resumes_identically(rng: np.random.Generator, tmp_path, fmt: str) -> None:
+    stream = _stream(rng, 120)
+    a = MultiObjectTracker()
+    for f in range(60):
+        a.step(f, *stream[f][:2], labels=stream[f][2], appearance=stream[f][3])
+    a.set_box(int(a.track_ids[0]), [10.0, 10.0, 50.0, 50.0])
+    state = a.to_state()
+    if fmt == "npz":
+        np.savez(tmp_path / "t.npz", **state)
+        with np.load(tmp_path / "t.npz", allow_pickle=False) as z:
+            loaded = {k: z[k] for k in z.files}
+    else:
+        text = json.dumps({k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in state.items()})
+        loaded = json.loads(text)
+    b = MultiObjectTracker.from_state(loaded)
+    for k, v in b.to_state().items():
+        np.testing.assert_array_equal(np.asarray(v), np.asarray(state[k]), err_msg=k)
+    for f in range(60, 120):
+        ra = a.step(f, *stream[f][:2], labels=stream[f][2], appearance=stream[f][3])
+        rb = b.step(f, *stream[f][:2], labels=stream[f][2], appearance=stream[f][3])
+        for name in StepResult.__slots__:
+            np.testing.assert_array_equal(np.asarray(getattr(ra, name), dtype=object),
+                                          np.asarray(getattr(rb, name), dtype=object), err_msg=name)
+    sa, sb = a.to_state(), b.to_state()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        np.testing.assert_array_equal(np.asarray(sa[k]), np.asarray(sb[k]), err_msg=k)
+
+
+def _spd_run(rng: np.random.Generator, frames: int) -> MultiObjectTracker:
+    t = MultiObjectTracker()
+    pos = np.array([[100.0, 100.0], [300.0, 200.0]])
+    vel = np.array([[0.3, 0.1], [-0.2, 0.05]])
+    for f in range(frames):
+        pos = pos + vel + rng.normal(0, 0.2, pos.shape)
+        pos = np.clip(pos, 50, 550)
+        b = np.array([box(x, y, 30 + 10 * i, 40) for i, (x, y) in enumerate(pos)])
+        b = b + rng.normal(0, 1.0, b.shape)
+        keep = rng.random(2) < 0.9
+        t.step(f, b[keep], np.full(int(keep.sum()), 0.9))
+    return t
+
+
+def _assert_spd(t: MultiObjectTracker) -> None:
+    for tid in t.track_ids:
+        _, P = t.state_of(int(tid))
+        np.testing.assert_array_equal(P, P.T)
+        ev = np.linalg.eigvalsh(P)
+        assert ev.min() > 0 and np.isfinite(ev).all()
+        np.linalg.cholesky(P)
+
+
+def test_covariance_spd_over_a_long_stream(rng: np.random.Generator) -> None:
+    t = _spd_run(rng, 3600)
+    assert t.track_ids.tolist() == [0, 1]  # the same two tracks all along
+    assert set(t.status.tolist()) <= {TrackStatus.CONFIRMED, TrackStatus.COASTING}
+    _assert_spd(t)
+
+
+@pytest.mark.slow
+def test_covariance_spd_after_an_hour_at_10fps(rng: np.random.Generator) -> None:
+    t = _spd_run(rng, 36_000)
+    assert t.track_ids.tolist() == [0, 1]  # the same two tracks all along
+    assert set(t.status.tolist()) <= {TrackStatus.CONFIRMED, TrackStatus.COASTING}
+    _assert_spd(t)
+
+
+def test_invalid_input_raises_named_errors() -> None:
+    t = MultiObjectTracker()
+    step_boxes(t, 5, [box(10, 10)])
+    with pytest.raises(TrackerError, match="frame"):
+        step_boxes(t, 5, [])
+    with pytest.raises(TrackerError, match="boxes"):
+        t.step(6, np.array([[10.0, 10.0, 5.0, 20.0]]), np.array([0.9]))
+    with pytest.raises(TrackerError, match="scores"):
+        t.step(6, np.array([box(1, 1)]), np.array([0.9, 0.8]))
+    with pytest.raises(TrackerError, match="labels"):
+        t.step(6, np.array([box(1, 1)]), np.array([0.9]), labels=["a", "b"])
+    with pytest.raises(TrackerError, match="track_id"):
+        t.set_box(12345, box(1, 1))
+    with pytest.raises(TrackerError, match="velocity_damping"):
+        TrackerParams(velocity_damping=1.5)
+    with pytest.raises(TrackerError, match="version"):
+        MultiObjectTracker.from_state({**t.to_state(), "version": 99})
+    assert issubclass(TrackerError, ValueError)
