@@ -1,0 +1,241 @@
+"""``observe_video``: the OpenCV perception of a video file as observation records.
+
+Steps, all on frames downscaled to at most 640 px wide:
+
+1. the long-term reference (per-pixel median) of the clip, the wood model and table region on it;
+2. per frame: gain normalisation to the reference, change against it, motion against the previous
+   processed frame, the arm mask and hand boxes (:mod:`.hands`);
+3. interactions = runs of frames with a hand over the table; a snapshot of the scene before and
+   after each, and their difference (the change blob of that interaction);
+4. per frame: object regions against the wood (:mod:`.objects`), split by the change blobs of the
+   interactions already over, and boxes kept through hand occlusion (the last unoccluded box).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from g2tr_belief.observations import Detections, VideoInfo
+
+from .background import gain_normalise, median_background, snapshot
+from .hands import HandFrame, detect_hands
+from .objects import ObjectBlob, describe, object_mask, split_regions
+from .table import fit_wood, object_evidence, table_region, to_lab
+from .video import Clip, read_video
+
+__all__ = ["observe_video", "observe_clip", "Perception", "Interaction", "OBJECT_SOURCE",
+           "HAND_SOURCE"]
+
+OBJECT_SOURCE = "opencv-objects"
+HAND_SOURCE = "opencv-hands"
+
+
+@dataclass(frozen=True, slots=True)
+class Interaction:
+    """A run of processed frames with a hand over the table.
+
+    ``start``/``end`` are clip frame indices (inclusive); ``change`` (h, w) bool is where the scene
+    after differs from the scene before (None when no quiet frame precedes or follows it).
+    """
+
+    start: int
+    end: int
+    change: NDArray[np.bool_] | None
+
+
+@dataclass(frozen=True, slots=True)
+class Perception:
+    """Everything :func:`observe_clip` computed, in processed px (see ``clip.scale``)."""
+
+    clip: Clip
+    table: NDArray[np.bool_]
+    hands: tuple[HandFrame, ...]
+    objects: tuple[tuple[ObjectBlob, ...], ...]
+    interactions: tuple[Interaction, ...]
+    seconds: float
+
+
+def _iou(a: Sequence[float], b: Sequence[float]) -> float:
+    x1, y1 = max(a[0], b[0]), max(a[1], b[1])
+    x2, y2 = min(a[2], b[2]), min(a[3], b[3])
+    inter = max(0.0, x2 - x1) * max(0.0, y2 - y1)
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def _segments(flags: NDArray[np.bool_], max_gap: int) -> list[tuple[int, int]]:
+    """Runs (i0, i1) inclusive of True in ``flags`` (T,), joining gaps of <= max_gap."""
+    runs: list[list[int]] = []
+    for i in np.flatnonzero(flags):
+        if runs and i - runs[-1][1] <= max_gap + 1:
+            runs[-1][1] = int(i)
+        else:
+            runs.append([int(i), int(i)])
+    return [(a, b) for a, b in runs]
+
+
+def _carry_occluded(prev: Sequence[ObjectBlob], cur: list[ObjectBlob],
+                    arm: NDArray[np.bool_]) -> list[ObjectBlob]:
+    """Keep the last unoccluded box of objects a hand now covers (amodal-ish boxes)."""
+    if not prev:
+        return cur
+    arm_d = cv2.dilate(arm.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    integ = cv2.integral(arm_d.astype(np.uint8))
+
+    def arm_share(b: Sequence[float]) -> float:
+        x1, y1, x2, y2 = (int(round(v)) for v in b)
+        s = integ[y2, x2] - integ[y1, x2] - integ[y2, x1] + integ[y1, x1]
+        return float(s) / max(1, (x2 - x1) * (y2 - y1))
+
+    out = list(cur)
+    for p in prev:
+        share = arm_share(p.box)
+        best, bi = 0.0, -1
+        for i, c in enumerate(out):
+            v = _iou(p.box, c.box)
+            if v > best:
+                best, bi = v, i
+        if share >= 0.10 and best < 0.3:
+            # Only when the hand covers much of it; an uncovered miss means it is gone.
+            if share >= 0.25:
+                out.append(replace(p, occluded=True, score=p.score * 0.9))
+        elif bi >= 0 and share >= 0.05 and out[bi].area < 0.8 * p.area and best >= 0.3:
+            out[bi] = replace(p, occluded=True, score=p.score * 0.95)
+    return out
+
+
+def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80) -> Perception:
+    """Run the perception over a decoded clip; see the module docstring."""
+    t0 = time.perf_counter()
+    frames = clip.frames
+    ref = median_background(frames)
+    ref_lab = to_lab(ref)
+    wood = fit_wood(ref_lab)
+    table = table_region(wood.mask)
+    gain_region = wood.mask
+    norm = np.empty_like(frames)
+    hands: list[HandFrame] = []
+    prev_gray: NDArray[np.float32] | None = None
+    for i, f in enumerate(frames):
+        g, _ = gain_normalise(f, ref, gain_region)
+        norm[i] = g
+        lab = to_lab(g)
+        change = object_evidence(lab, ref_lab)
+        gray = cv2.GaussianBlur(cv2.cvtColor(g, cv2.COLOR_BGR2GRAY).astype(np.float32), (5, 5), 0)
+        motion = None if prev_gray is None else np.abs(gray - prev_gray) > 18
+        prev_gray = gray
+        hands.append(detect_hands(change, g, table, motion))
+    on_table = np.array([(h.arm & table).sum() >= min_hand_px for h in hands])
+    step = max(1, int(np.median(np.diff(clip.indices)))) if len(clip.indices) > 1 else 1
+    gap = max(1, int(round(hand_gap_s * clip.fps / step)))
+    min_len = max(1, int(round(0.2 * clip.fps / step)))
+    segs = [sg for sg in _segments(on_table, gap) if sg[1] - sg[0] + 1 >= min_len]
+    quiet = ~on_table
+    win = max(2, int(round(1.0 * clip.fps / step)))
+    inter: list[Interaction] = []
+    t = len(frames)
+    for k, (a, b) in enumerate(segs):
+        lo = segs[k - 1][1] + 1 if k > 0 else 0
+        hi = segs[k + 1][0] - 1 if k + 1 < len(segs) else t - 1
+        sel_b = np.zeros(t, bool)
+        sel_b[max(lo, a - win):a] = True
+        sel_a = np.zeros(t, bool)
+        sel_a[b + 1:min(hi, b + win) + 1] = True
+        before = snapshot(norm, sel_b & quiet)
+        after = snapshot(norm, sel_a & quiet)
+        change = None
+        if before is not None and after is not None:
+            ev = cv2.medianBlur(object_evidence(to_lab(after), to_lab(before)), 5)
+            m = ((ev >= 1.0) & table).astype(np.uint8)
+            m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE,
+                                 cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
+            change = m.astype(bool)
+        inter.append(Interaction(start=int(clip.indices[a]), end=int(clip.indices[b]),
+                                 change=change))
+    table_area = float(table.sum())
+    objects: list[tuple[ObjectBlob, ...]] = []
+    prev: list[ObjectBlob] = []
+    for i, g in enumerate(norm):
+        lab = to_lab(g)
+        ev = object_evidence(lab, wood)
+        labels = object_mask(ev, table, hands[i].arm)
+        done = [it.change for it in reversed(inter)
+                if it.change is not None and it.end < clip.indices[i]]
+        labels = split_regions(labels, done)
+        cur = describe(labels, ev, g, table_area)
+        cur = _carry_occluded(prev, cur, hands[i].arm)
+        objects.append(tuple(cur))
+        prev = cur
+    return Perception(clip=clip, table=table, hands=tuple(hands), objects=tuple(objects),
+                      interactions=tuple(inter), seconds=time.perf_counter() - t0)
+
+
+def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None = None,
+                  stride: int = 1) -> tuple[VideoInfo, list[Detections]]:
+    """Observe a video file with the OpenCV models.
+
+    Parameters
+    ----------
+    path : path-like
+        The video (``.mp4``/``.avi``).
+    rng : numpy.random.Generator, optional
+        Unused: the perception is deterministic; accepted for the models' common signature.
+    stride : int
+        Process every ``stride``-th frame (plus the last one).
+
+    Returns
+    -------
+    video : VideoInfo
+        fps, the clip's own size and frame count, and the path.
+    records : list of Detections
+        Per processed frame, in frame order: one ``source="opencv-objects"`` record (labels =
+        class guesses; extra keys ``colors`` (list of lists of str), ``appearance`` (list of
+        51-float lists), ``occluded`` (list of bool)) then one ``source="opencv-hands"`` record
+        (label "hand"). Boxes are in the clip's own px; ``latency_s`` is the perception's wall time
+        per processed frame.
+
+    Raises
+    ------
+    VideoReadError
+        When the file cannot be read (missing, not a video, truncated).
+    """
+    del rng
+    clip = read_video(path, stride=stride)
+    per = observe_clip(clip)
+    return to_records(per)
+
+
+def to_records(per: Perception) -> tuple[VideoInfo, list[Detections]]:
+    """Convert a :class:`Perception` to a :class:`VideoInfo` and Detections records."""
+    clip = per.clip
+    info = VideoInfo(source="video", fps=clip.fps, size=clip.size, n_frames=clip.n_frames,
+                     path=clip.path)
+    lat = per.seconds / max(1, len(clip.indices))
+    recs: list[Detections] = []
+    for i, fi in enumerate(clip.indices):
+        objs = per.objects[i]
+        boxes = clip.to_clip_px(np.array([o.box for o in objs], dtype=np.float64).reshape(-1, 4))
+        ok = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
+        objs = tuple(o for o, k in zip(objs, ok, strict=True) if k)
+        recs.append(Detections(
+            source=OBJECT_SOURCE, frame=int(fi), boxes=boxes[ok],
+            scores=np.array([o.score for o in objs]), labels=tuple(o.label for o in objs),
+            latency_s=lat,
+            extra={"colors": [list(o.colors) for o in objs],
+                   "appearance": [[round(float(v), 4) for v in o.appearance] for o in objs],
+                   "occluded": [bool(o.occluded) for o in objs]}))
+        h = per.hands[i]
+        hb = clip.to_clip_px(h.boxes)
+        okh = (hb[:, 2] > hb[:, 0]) & (hb[:, 3] > hb[:, 1])
+        recs.append(Detections(source=HAND_SOURCE, frame=int(fi), boxes=hb[okh],
+                               scores=h.scores[okh], labels=("hand",) * int(okh.sum()),
+                               latency_s=lat))
+    return info, recs
