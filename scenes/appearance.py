@@ -388,5 +388,6 @@ def draw_hands(frame: U8, hands: tuple[Hand, ...]) -> None:
         arm_col = tuple(int(v * 0.93) for v in SKIN)
         cv2.fillPoly(frame, [polys[0]], arm_col, lineType=cv2.LINE_8)
         cv2.fillPoly(frame, polys[1:], SKIN, lineType=cv2.LINE_8)
+        edge = tuple(int(v * 0.88) for v in SKIN)
         for poly in polys[2:6]:
-            cv2.polylines(frame, [poly], True, tuple(int(v * 0.8) for v in SKIN), 1)
+            cv2.polylines(frame, [poly], True, edge, 1, cv2.LINE_AA)

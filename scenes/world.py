@@ -40,7 +40,7 @@ counts only other objects. Hidden objects have 0 in both.
 Arms: a person's left and right arms reach from shoulders below the image (the person sits at the
 bottom edge). The arm on the side of the object (left half of the image: left arm) enters
 :data:`scenes.script.HAND_TIME` s before ``start``, grips the object on its side nearest the
-shoulder while the action runs, and leaves within ``HAND_TIME`` s after ``end``; between two close
+shoulder (palm just outside it, fingers over it) while the action runs, and leaves within ``HAND_TIME`` s after ``end``; between two close
 actions of the same arm it goes straight from one to the next. ``swap`` uses both arms.
 """
 
@@ -422,7 +422,8 @@ class _Sim:
         sh = np.array(self.shoulders[side])
         d = sh - c
         d /= max(float(np.hypot(*d)), 1e-9)
-        return c + d * 0.3 * float(min(self.size[i])) * scale
+        # palm beside the object, fingertips (about 34 px ahead of the palm) on it
+        return c + d * (0.5 * float(min(self.size[i])) * scale + 12.0)
 
     def rest_point(self, side: str) -> NDArray[np.float64]:
         return np.array([self.shoulders[side][0], self.H + 75.0])
