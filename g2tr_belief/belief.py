@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .appearance import FrameReader, hs_histograms
 from .containment import ContainmentParams, HolderBelief, containment_graph, infer_holders
 from .event_time import time_loglik
 from .history import TrackView
@@ -98,8 +99,11 @@ class Belief:
     """
 
     def __init__(self, video: VideoInfo, cards: Cards | None = None,
-                 params: BeliefParams | None = None) -> None:
+                 params: BeliefParams | None = None,
+                 video_path: str | os.PathLike[str] | None = None) -> None:
         self.video = video
+        self.video_path = None if video_path is None else str(video_path)
+        self._reader = None if video_path is None else FrameReader(video_path)
         self.cards = cards or Cards()
         self.params = params or BeliefParams()
         self.tracker = MultiObjectTracker(self.params.tracker)
@@ -116,8 +120,10 @@ class Belief:
     # ------------------------------------------------------------------ input
     @classmethod
     def from_log(cls, log: ObservationLog, cards: Cards | None = None,
-                 params: BeliefParams | None = None) -> "Belief":
-        b = cls(log.video, cards, params)
+                 params: BeliefParams | None = None,
+                 video_path: str | os.PathLike[str] | None = None) -> "Belief":
+        """A belief fed the whole log; with ``video_path`` detections get appearance vectors."""
+        b = cls(log.video, cards, params, video_path)
         b.feed(log.records)
         return b
 
@@ -216,9 +222,14 @@ class Belief:
             # A frame only a single-object run looked at says nothing of the other objects;
             # with a detector stream present the run's boxes join at the detector's frames.
             return
-        res = self.tracker.step(frame, np.array(boxes, dtype=np.float64).reshape(-1, 4),
-                                np.array(scores, dtype=np.float64),
-                                labels=[lb or "object" for lb in labels],
+        B = np.array(boxes, dtype=np.float64).reshape(-1, 4)
+        app = None
+        if self._reader is not None and len(B):
+            img = self._reader.frame(frame)
+            if img is not None:
+                app = hs_histograms(img, B)
+        res = self.tracker.step(frame, B, np.array(scores, dtype=np.float64),
+                                labels=[lb or "object" for lb in labels], appearance=app,
                                 run_ids=np.array(runs, dtype=np.int64))
         self._dense_frames.append(frame)
         for i, tid in enumerate(res.det_track):
@@ -353,8 +364,9 @@ class Belief:
                              ", ".join(f"{n} {d:+.2f}" for n, d in moves))
         for k, hb in post.holders.items():
             if post.target_p.get(k, 0.0) > 0.05:
-                hs = ", ".join(f"{'t' + str(h.holder) if isinstance(h.holder, int) else h.holder}"
-                               f" {h.p:.2f}" for h in hb.hypotheses[:3])
+                hs = ", ".join((f"{'inside/under' if h.kind == 'in' else 'came back as'} "
+                                f"t{h.holder}" if isinstance(h.holder, int) else str(h.holder))
+                               + f" {h.p:.2f}" for h in hb.hypotheses[:3])
                 lines.append(f"Containment: t{k} unseen since frame {hb.since}: {hs}")
         return "\n".join(lines)
 
@@ -366,6 +378,7 @@ class Belief:
         return {
             "format": CHECKPOINT_FORMAT,
             "video": self.video.to_dict(),
+            "video_path": self.video_path,
             "cards": self.cards.to_dict(),
             "params": _params_to_dict(self.params),
             "cursor": self._cursor,
@@ -403,7 +416,7 @@ class Belief:
         video = record_from_dict(d["video"])
         assert isinstance(video, VideoInfo)
         params = _params_from_dict(d["params"])
-        b = cls(video, Cards.from_dict(d["cards"]), params)
+        b = cls(video, Cards.from_dict(d["cards"]), params, d.get("video_path"))
         b.tracker = MultiObjectTracker.from_state(_unjson(d["tracker"]))
         b._cursor = int(d["cursor"])
         b._frame_free = [record_from_dict(x) for x in d["frame_free"]]  # type: ignore[misc]

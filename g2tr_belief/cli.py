@@ -53,7 +53,7 @@ def ground_belief(log: Any, query: Any, video_path: str | None = None,
     """Our method: the belief over the whole log."""
     from .belief import Belief
 
-    b = Belief.from_log(log, cards)
+    b = Belief.from_log(log, cards, video_path=video_path)
     out = b.posterior(query).to_dict()
     out["dropped_records"] = len(log.dropped)
     return out

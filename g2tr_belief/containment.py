@@ -43,15 +43,24 @@ class ContainmentParams:
     window_s: float = 1.0  # how long after vanishing a holder may still arrive (cover)
     min_overlap: float = 0.3
     occluder_accuracy: float = 0.75
+    # prior odds of "came back as a newer track of its class" vs held: new objects rarely enter
+    # a table scene mid-video, hidden ones are often brought out again
+    successor_weight: float = 5.0
     max_hardening_frames: int = 30  # cap on the number of miss frames counted (misses correlate)
 
 
 @dataclass(frozen=True, slots=True)
 class Holder:
-    """One hypothesis: ``holder`` is a track id, :data:`GONE` or :data:`IN_PLACE`."""
+    """One hypothesis: ``holder`` is a track id, :data:`GONE` or :data:`IN_PLACE`.
+
+    ``kind`` is ``"in"`` when the track is inside or under ``holder``, ``"as"`` when it came
+    back into view as the newer track ``holder`` (taken out, or seen again where the tracker could
+    not re-identify it).
+    """
 
     holder: int | str
     p: float
+    kind: str = "in"
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,6 +126,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                 or (other.top_class in CONTAINER_CLASSES) else 1.0
             logw[other.id] = math.log(best * cls_w)
         held_ids = [k for k in logw if isinstance(k, int)]
+        succ = _successors(tv, last, tracks, held_ids, win)
         if held_ids:
             # the holder prior shares (1 - p_gone - p_in_place) by overlap and class
             z = math.log(sum(math.exp(logw[k]) for k in held_ids))
@@ -126,6 +136,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             s = p.p_gone + p.p_in_place
             logw[GONE] = math.log(p.p_gone / s)
             logw[IN_PLACE] = math.log(p.p_in_place / s)
+        for n, fit in succ.items():
+            logw[f"as:{n}"] = math.log(p.successor_weight * fit * (1 - p.p_gone - p.p_in_place))
         evidence: dict[str, float] = {}
         # Hardening: frames after vanishing where the old place was clear and it was not seen.
         later = dense[(dense > t0 + win) & (dense <= end)]
@@ -161,9 +173,44 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         keys = list(logw)
         lw = np.array([logw[k] for k in keys])
         lw = lw - np.logaddexp.reduce(lw)
-        hyps = tuple(sorted((Holder(k, float(np.exp(v))) for k, v in zip(keys, lw)),
+        hyps = tuple(sorted((Holder(int(k[3:]), float(np.exp(v)), "as")
+                             if isinstance(k, str) and k.startswith("as:")
+                             else Holder(k, float(np.exp(v))) for k, v in zip(keys, lw)),
                             key=lambda h: -h.p))
         out[tv.id] = HolderBelief(track=tv.id, hypotheses=hyps, since=t0, log_evidence=evidence)
+    return out
+
+
+def _class_similarity(a: TrackView, b: TrackView) -> float:
+    """``sum_c p_a(c) p_b(c)``: the chance two tracks are of the same class (0.5 if unknown)."""
+    if not a.class_logp or not b.class_logp:
+        return 0.5
+    return float(sum(a.class_p(c) * b.class_p(c) for c in a.class_logp))
+
+
+def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[TrackView],
+                holder_ids: Sequence[int], win: int) -> dict[int, float]:
+    """Tracks born after ``tv`` vanished, where it vanished or out of one of its holders, with a
+    fit in (0, 1] (class similarity times place)."""
+    out: dict[int, float] = {}
+    by_id = {o.id: o for o in tracks}
+    for n in tracks:
+        if n.id == tv.id or n.n_seen == 0 or n.first_seen <= tv.last_seen:
+            continue
+        first = n.box_at(n.first_seen)
+        assert first is not None
+        place = overlap_fraction(first, last)
+        for k in holder_ids:
+            hb = by_id[k].box_at(n.first_seen)
+            if hb is None:
+                continue
+            size = math.sqrt(max((hb[2] - hb[0]) * (hb[3] - hb[1]), 1.0))
+            gap = max(hb[0] - first[2], first[0] - hb[2], hb[1] - first[3], first[1] - hb[3], 0.0)
+            place = max(place, math.exp(-gap / (0.5 * size)))
+        # a hand may carry it some way before letting go: the place only adds to the fit
+        fit = (0.3 + 0.7 * place) * _class_similarity(tv, n)
+        if fit > 0.05:
+            out[n.id] = fit
     return out
 
 
@@ -183,7 +230,7 @@ def containment_graph(holders: Mapping[int, HolderBelief], min_p: float = 0.01) 
         g.add_node(j)
         for h in hb.hypotheses:
             if h.p >= min_p:
-                g.add_edge(j, h.holder, p=h.p)
+                g.add_edge(j, h.holder, p=h.p, kind=h.kind)
     return g
 
 

@@ -118,6 +118,23 @@ def released() -> None:
     write("released", n, frames, [])
 
 
+def taken_out() -> None:
+    """A ball is put into a box (1-2.5 s, last seen at frame 24), the box is pushed right (3-5 s),
+    then the ball is taken out to (300, 380) (6-7.5 s; the detector sees it again from frame 70,
+    a new track). Answer to "give me the ball": the ball's new box [285, 365, 315, 395]."""
+    n = 100
+    frames = {}
+    for f in range(n):
+        boxc = path((300, 200), (450, 200), f, 30, 50)
+        objs = [("box", box(*boxc, 120, 120))]
+        if f < 25:
+            objs.append(("ball", box(*path((150, 200), (300, 200), f, 10, 24), 30, 30)))
+        elif f >= 70:
+            objs.append(("ball", box(300, 380, 30, 30)))
+        frames[f] = objs
+    write("taken_out", n, frames, [])
+
+
 def _wipe_frames(n: int) -> dict[int, list[tuple[str, list[float]]]]:
     import math
 
@@ -152,5 +169,6 @@ if __name__ == "__main__":
     cover_then_move()
     nested_move()
     released()
+    taken_out()
     wipe_event_time(3.5, "wipe_right_time")
     wipe_event_time(7.5, "wipe_wrong_time")

@@ -50,6 +50,15 @@ def test_released_object_answered_with_its_own_box():
     assert post.p > 0.9
 
 
+def test_object_taken_out_of_a_moved_box_is_answered_where_it_came_out():
+    b, post = answer("taken_out", "Give me the ball")
+    check_box(post.box, [285, 365, 315, 395])
+    assert post.p > 0.7
+    g = b.containment_graph()
+    kinds = {d["kind"] for _, _, d in g.edges(data=True)}
+    assert "as" in kinds
+
+
 def test_wrong_event_time_is_outvoted_with_lower_p():
     _, right = answer("wipe_right_time", "Remove the cloth that I wiped the table with")
     _, wrong = answer("wipe_wrong_time", "Remove the cloth that I wiped the table with")
