@@ -45,6 +45,7 @@ from .observations import (
     record_from_dict,
 )
 from .posterior import Posterior, PosteriorParams, answer_query
+from .stitching import StitchParams, stitch_tracks
 from .query import COLOURS, Query, parse_instruction
 from .tracking.association import iou_matrix
 from .tracking.tracker import MultiObjectTracker, TrackerParams
@@ -72,6 +73,8 @@ class BeliefParams:
     posterior: PosteriorParams = field(default_factory=PosteriorParams)
     run_match_iou: float = 0.5  # a tracker-run box this close to a detection is that detection
     min_track_seen: int = 2  # tracks seen fewer times are clutter, not candidates
+    stitch: bool = True  # join fragments of one object offline (see stitching.py)
+    stitching: StitchParams = field(default_factory=StitchParams)
 
 
 def _split_label(label: str) -> tuple[str, str | None]:
@@ -256,6 +259,8 @@ class Belief:
             out.append(TrackView(id=int(tid), frames=frames, boxes=boxes, seen=seen,
                                  class_logp=self.tracker.class_logp(tid),
                                  colors={k: v / tot for k, v in cols.items()} if tot else {}))
+        if self.params.stitch:
+            out, _ = stitch_tracks(out, self.params.stitching)
         return out
 
     def _evidence(self) -> IdentityEvidence:
@@ -293,7 +298,8 @@ class Belief:
         occ = [(r.frame, np.array(r.box)) for r in self._framed_evidence if isinstance(r, Occluder)]
         hands = {f: np.array(v) for f, v in self._hands.items()}
         return infer_holders(tv, np.array(self._dense_frames, dtype=np.int64), self.video.fps, cp,
-                             occluders=occ, hand_boxes=hands, end_frame=self.video.current_frame)
+                             occluders=occ, hand_boxes=hands, end_frame=self.video.current_frame,
+                             image_size=self.video.size)
 
     def containment_graph(self) -> Any:
         return containment_graph(self.holders())
@@ -458,7 +464,8 @@ def _params_to_dict(p: BeliefParams) -> dict[str, Any]:
 
 def _params_from_dict(d: Mapping[str, Any]) -> BeliefParams:
     types = {"tracker": TrackerParams, "segments": SegmentParams,
-             "containment": ContainmentParams, "posterior": PosteriorParams}
+             "containment": ContainmentParams, "posterior": PosteriorParams,
+             "stitching": StitchParams}
     kw: dict[str, Any] = {}
     for k, v in d.items():
         kw[k] = types[k](**v) if k in types else v

@@ -37,6 +37,8 @@ class ContainmentParams:
     """Priors and evidence weights of the holder hypotheses."""
 
     p_gone: float = 0.1
+    p_gone_at_border: float = 0.5  # vanished at the image border
+    p_gone_when_covered: float = 0.02  # vanished well inside a container's box
     p_in_place: float = 0.15
     container_weight: float = 3.0  # prior odds multiplier for container classes
     p_detect: float = 0.9  # detector's chance to see an uncovered object (from its card)
@@ -84,7 +86,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                   params: ContainmentParams | None = None,
                   occluders: Sequence[tuple[int, NDArray[np.float64]]] = (),
                   hand_boxes: Mapping[int, NDArray[np.float64]] | None = None,
-                  end_frame: int | None = None) -> dict[int, HolderBelief]:
+                  end_frame: int | None = None,
+                  image_size: tuple[int, int] | None = None) -> dict[int, HolderBelief]:
     """Holder beliefs at ``end_frame`` for every track not seen then.
 
     Parameters
@@ -96,6 +99,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         at that frame overlaps most.
     hand_boxes : frame -> (H, 4) hand boxes; a hand over the old place explains a miss.
     end_frame : the frame the answer is for (default: the last dense frame).
+    image_size : (w, h) px; an object that vanished at the border is more likely gone.
     """
     p = params or ContainmentParams()
     dense = np.asarray(dense_frames, dtype=np.int64)
@@ -112,6 +116,14 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         last = tv.box_at(t0)
         assert last is not None
         logw: dict[int | str, float] = {GONE: math.log(p.p_gone), IN_PLACE: math.log(p.p_in_place)}
+        # Things leave the view across its border; one that vanished well inside the image,
+        # under or in something, is far less likely gone than hidden.
+        if image_size is not None:
+            w_img, h_img = image_size
+            size = math.sqrt(max((last[2] - last[0]) * (last[3] - last[1]), 1.0))
+            margin = min(last[0], last[1], w_img - last[2], h_img - last[3])
+            if margin < 0.5 * size:
+                logw[GONE] = math.log(p.p_gone_at_border)
         for other in tracks:
             if other.id == tv.id or other.n_seen == 0 or other.first_seen > t0 + win:
                 continue
@@ -127,6 +139,9 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             logw[other.id] = math.log(best * cls_w)
         held_ids = [k for k in logw if isinstance(k, int)]
         succ = _successors(tv, last, tracks, held_ids, win)
+        if held_ids and max(math.exp(logw[k]) for k in held_ids) >= 0.5 * p.container_weight \
+                and logw[GONE] == math.log(p.p_gone):
+            logw[GONE] = math.log(p.p_gone_when_covered)
         if held_ids:
             # the holder prior shares (1 - p_gone - p_in_place) by overlap and class
             z = math.log(sum(math.exp(logw[k]) for k in held_ids))

@@ -106,6 +106,26 @@ def _words_match(tv: TrackView, words: str) -> float:
     return s
 
 
+def _contains_loglik(ref: str, tracks: Sequence[TrackView],
+                     holders: Mapping[int, HolderBelief], eps: float = 0.02) -> NDArray[np.float64]:
+    """``log p(the thing called ref is carried by j)`` for every track ``j``: the objects that fit
+    ``ref`` weighted by how well they fit, pushed through their carrier distributions."""
+    ids = [tv.id for tv in tracks]
+    fit = np.array([_words_match(tv, ref) for tv in tracks])
+    if fit.sum() <= 0:
+        return np.zeros(len(ids))
+    fit = fit / fit.sum()
+    mass = np.zeros(len(ids))
+    index = {k: i for i, k in enumerate(ids)}
+    for i, tv in enumerate(tracks):
+        if fit[i] <= 0:
+            continue
+        for c, q in carrier_distribution(tv.id, holders).items():
+            if isinstance(c, int) and c in index and c != tv.id:
+                mass[index[c]] += fit[i] * q
+    return np.log(eps + mass)
+
+
 def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[int, TrackView],
                        id_logp: Mapping[int, float], time_ll: NDArray[np.float64] | None,
                        fps: float, p: PosteriorParams,
@@ -211,6 +231,10 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     by_id = {tv.id: tv for tv in tracks}
     ids = [tv.id for tv in tracks]
     n = len(ids)
+    contributions = dict(contributions)
+    for rel in query.relations:
+        if rel.kind == "contains" and isinstance(rel.ref, str) and n:
+            contributions[f"holds '{rel.ref}'"] = _contains_loglik(rel.ref, tracks, holders)
     id_ll = np.zeros(n)
     for v in contributions.values():
         id_ll = id_ll + v

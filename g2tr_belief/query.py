@@ -27,8 +27,9 @@ ROLES: tuple[str, ...] = ("object", "target")
 
 @dataclass(frozen=True, slots=True)
 class Relation:
-    """A constraint to another object or event: ``kind`` in ``near``, ``replaced``, ``after``,
-    ``before``, ``left``, ``right``; ``ref`` the other object's words or a sub-query."""
+    """A constraint to another object or event: ``kind`` in ``near``, ``replaced``, ``source``,
+    ``contains`` (the wanted object holds or covers ``ref``), ``after``, ``before``; ``ref`` the
+    other object's words or a sub-query."""
 
     kind: str
     ref: "str | Query"
@@ -176,6 +177,9 @@ def parse_instruction(text: str) -> Query:
     obj_part = re.split(r"\b(that|which|i|you|whose|into which|using which|with which|the person)\b",
                         body, maxsplit=1)[0]
     cls, attrs = _noun_phrase(obj_part or body)
+    for side in ("left", "right"):
+        if side not in attrs and re.search(rf"\b(on|to) the {side}\b|\b{side}(most)?\b", body):
+            attrs = attrs + (side,)
     verb: str | None = None
     role = "object"
     for pat, v, r in _VERB_RULES:
@@ -195,6 +199,14 @@ def parse_instruction(text: str) -> Query:
     rep = re.search(r"\breplaced (the |a )?([a-z ]+?)$", head)
     if rep and verb == "replace":
         relations.append(Relation("replaced", rep.group(2).strip()))
+    holds = re.search(r"\b(with|that has|which has|that holds|holding|hiding|that hides|that covers|"
+                      r"covering|containing|that contains)( the| a| my)? ([a-z]+)( under it| in it|"
+                      r" inside( it)?| beneath it)?", head)
+    if holds and (holds.group(4) or holds.group(1) not in ("with",)) and \
+            _noun_phrase(holds.group(3))[0] is not None:
+        relations.append(Relation("contains", holds.group(3)))
+        if verb == "hold" and holds.group(1) in ("holding",):
+            verb = None
     pour_src = re.search(r"\bpoured from (the |a )?([a-z ]+?)$", head)
     if pour_src and verb == "pour" and role == "target":
         relations.append(Relation("source", pour_src.group(2).strip()))

@@ -1,0 +1,123 @@
+"""Offline tracklet stitching: fragments of one object joined into one history.
+
+An online tracker splits an object into several tracks when it moves faster than predicted (a
+cloth rubbed back and forth, a cup swung to pour) or when it reappears where re-identification
+failed. On a recorded video the whole past is known, so fragments can be joined afterwards: two
+tracks of the same class that were **never seen in the same frame** and whose boxes are close at
+the frames where one hands over to the other are one object. Tracks seen together are never
+joined, so identical objects side by side (a shell game) stay apart.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .history import TrackView, box_centre, box_size
+
+__all__ = ["StitchParams", "stitch_tracks", "merge_views"]
+
+
+@dataclass(frozen=True, slots=True)
+class StitchParams:
+    max_shared_frames: int = 1  # seen together in more frames than this: two objects
+    max_gap_size: float = 1.0  # centre distance at hand-over, in object sizes
+    min_class_similarity: float = 0.3
+
+
+def _class_sim(a: TrackView, b: TrackView) -> float:
+    if not a.class_logp or not b.class_logp:
+        return 1.0
+    return float(sum(a.class_p(c) * b.class_p(c) for c in a.class_logp))
+
+
+def _handover_distance(a: TrackView, b: TrackView) -> float:
+    """Smallest centre distance, in sizes, between a seen box of ``a`` and the nearest-in-time
+    seen box of ``b``, over the frames where the sighting switches between them."""
+    fa, fb = a.seen_frames, b.seen_frames
+    ca, cb = box_centre(a.seen_boxes), box_centre(b.seen_boxes)
+    sa = float(np.median(np.sqrt(np.prod(box_size(a.seen_boxes), axis=1))))
+    sb = float(np.median(np.sqrt(np.prod(box_size(b.seen_boxes), axis=1))))
+    if abs(math.log(max(sa, 1e-6) / max(sb, 1e-6))) > math.log(1.6):
+        return math.inf  # clearly different sizes
+    idx = np.clip(np.searchsorted(fb, fa), 0, len(fb) - 1)
+    prev = np.clip(idx - 1, 0, len(fb) - 1)
+    near = np.where(np.abs(fb[idx] - fa) <= np.abs(fb[prev] - fa), idx, prev)
+    d = np.linalg.norm(ca - cb[near], axis=1) / max(0.5 * (sa + sb), 1e-6)
+    return float(d.min())
+
+
+def merge_views(parts: Sequence[TrackView]) -> TrackView:
+    """One view from fragments: the union of their rows (seen rows win a shared frame), class and
+    colour evidence weighted by how often each fragment was seen."""
+    frames = np.concatenate([p.frames for p in parts])
+    boxes = np.concatenate([p.boxes for p in parts])
+    seen = np.concatenate([p.seen for p in parts])
+    order = np.lexsort((~seen, frames))  # by frame, seen rows first
+    frames, boxes, seen = frames[order], boxes[order], seen[order]
+    keep = np.ones(len(frames), dtype=bool)
+    keep[1:] = frames[1:] != frames[:-1]
+    frames, boxes, seen = frames[keep], boxes[keep], seen[keep]
+    w = np.array([max(p.n_seen, 1) for p in parts], dtype=np.float64)
+    w /= w.sum()
+    cls: dict[str, float] = {}
+    col: dict[str, float] = {}
+    for wi, p in zip(w, parts):
+        for c in p.class_logp:
+            cls[c] = cls.get(c, 0.0) + wi * p.class_p(c)
+        for c, v in p.colors.items():
+            col[c] = col.get(c, 0.0) + wi * v
+    z = sum(cls.values())
+    return TrackView(id=min(p.id for p in parts), frames=frames, boxes=boxes, seen=seen,
+                     class_logp={c: math.log(v / z) for c, v in cls.items() if v > 0} if z else {},
+                     colors=col)
+
+
+def stitch_tracks(tracks: Sequence[TrackView],
+                  params: StitchParams | None = None) -> tuple[list[TrackView], dict[int, int]]:
+    """Join fragments; returns the views and a map from every original id to its stitched id."""
+    p = params or StitchParams()
+    n = len(tracks)
+    seen_sets = [set(tv.seen_frames.tolist()) for tv in tracks]
+    pairs: list[tuple[float, int, int]] = []
+    for i in range(n):
+        for j in range(i + 1, n):
+            if len(seen_sets[i] & seen_sets[j]) > p.max_shared_frames:
+                continue
+            if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
+                continue
+            d = _handover_distance(tracks[i], tracks[j])
+            if d <= p.max_gap_size:
+                pairs.append((d, i, j))
+    parent = list(range(n))
+    members = {i: {i} for i in range(n)}
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for _, i, j in sorted(pairs):
+        ri, rj = find(i), find(j)
+        if ri == rj:
+            continue
+        # a join must keep every pair inside the group never seen together
+        shared = sum(len(seen_sets[a] & seen_sets[b]) for a in members[ri] for b in members[rj])
+        if shared > p.max_shared_frames:
+            continue
+        parent[rj] = ri
+        members[ri] |= members.pop(rj)
+    out: list[TrackView] = []
+    ids: dict[int, int] = {}
+    for root, group in sorted(members.items()):
+        parts = [tracks[k] for k in sorted(group)]
+        v = parts[0] if len(parts) == 1 else merge_views(parts)
+        out.append(v)
+        for k in group:
+            ids[tracks[k].id] = v.id
+    out.sort(key=lambda v: v.id)
+    return out, ids
