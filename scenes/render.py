@@ -5,8 +5,10 @@ spans its box (to half a pixel), with no perspective and no shadows outside the 
 is the static table (drawn once), the objects not hidden, in drawing order, pour streams, and the
 arms and hands on top. Then, all from the script's ``seed``: a mild lighting drift (global gain
 within +-4 % and a faint colour tint, both slowly varying), Gaussian sensor noise (sigma 2.5 grey
-levels, windows of one pre-drawn noise field shifted per frame), a JPEG round trip at a quality
-drawn per scene from 80 to 92, and the ``mp4v`` codec itself.
+levels, windows of one pre-drawn noise field shifted per frame), and the lossy ``mp4v`` codec
+(MPEG-4 part 2, OpenCV's default bit rate) as compression. A per-frame JPEG round trip at a
+seeded quality (80-92) exists in :class:`_Painter` (``jpeg=True``) but is off: it halves the
+rendering speed and adds little beyond the codec's own blocking.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ NOISE_SIGMA = 2.5  # grey levels
 class _Painter:
     """Draws frames of one world; holds the static table and the per-scene randomness."""
 
-    def __init__(self, world: World, *, noise: bool = True) -> None:
+    def __init__(self, world: World, *, noise: bool = True, jpeg: bool = False) -> None:
         sc = world.script
         self.world = world
         self.W, self.H = sc.size
@@ -49,7 +51,8 @@ class _Painter:
         self.frame_rng = np.random.default_rng(rng.integers(2**63))
         self.gain_phase = rng.uniform(0, 2 * math.pi, 4)
         self.gain_period = rng.uniform(6.0, 14.0, 4)
-        self.jpeg_quality = int(rng.integers(80, 93))
+        # JPEG round trip per frame: off by default (it halves the speed); mp4v compresses
+        self.jpeg_quality = int(rng.integers(80, 93)) if jpeg else 100
         self.obj_seed = [int(v) for v in rng.integers(0, 2**31, len(sc.objects))]
         self.kinds = [sprite_kind(o.cls, o.shape) for o in sc.objects]
 
@@ -97,17 +100,14 @@ class _Painter:
         g = [1.0 + 0.04 * math.sin(2 * math.pi * t / self.gain_period[0] + self.gain_phase[0])]
         tint = [0.012 * math.sin(2 * math.pi * t / self.gain_period[k] + self.gain_phase[k])
                 for k in (1, 2, 3)]
-        lut = np.empty((256, 1, 3), np.uint8)
-        ramp = np.arange(256, dtype=np.float64)
-        for c in range(3):
-            lut[:, 0, c] = np.clip(ramp * (g[0] + tint[c]), 0, 255).astype(np.uint8)
-        frame = cv2.LUT(frame, lut)
+        frame = cv2.multiply(frame, (g[0] + tint[0], g[0] + tint[1], g[0] + tint[2], 0.0))
         dy, dx, ey, ex = (int(v) for v in self.frame_rng.integers(0, self.pad, 4))
         frame = cv2.add(frame, self.noise_pos[dy:dy + self.H, dx:dx + self.W])
         frame = cv2.subtract(frame, self.noise_neg[ey:ey + self.H, ex:ex + self.W])
-        ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-        if ok:
-            frame = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        if self.jpeg_quality < 100:
+            ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            if ok:
+                frame = cv2.imdecode(buf, cv2.IMREAD_COLOR)
         return frame
 
 
