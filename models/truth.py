@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["TruthError", "ObjectTruth", "EventTruth", "QueryTruth", "SceneTruth", "load_truth"]
+__all__ = ["TruthError", "ObjectTruth", "EventTruth", "QueryTruth", "SceneTruth", "load_truth", "truth_from_dict"]
 
 FloatArray = NDArray[np.float64]
 
@@ -163,6 +163,21 @@ def load_truth(scene_dir: str | Path) -> SceneTruth:
         raise TruthError(f"cannot read: {e.strerror}", file=tfile) from None
     except json.JSONDecodeError as e:
         raise TruthError(f"not valid JSON ({e.msg} at line {e.lineno})", file=tfile) from None
+    script: dict[str, Any] = {}
+    spath = tpath.with_name("scene.json")
+    if spath.exists():
+        try:
+            script = json.loads(spath.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as e:
+            raise TruthError(f"not valid JSON ({e.msg} at line {e.lineno})",
+                             file=str(spath)) from None
+    return truth_from_dict(t, script, file=tfile)
+
+
+def truth_from_dict(t: Any, script: Mapping[str, Any] | None = None, *,
+                    file: str = "<truth>") -> SceneTruth:
+    """Validate a decoded ``truth.json`` (with its script for classes) and build the record."""
+    tfile = file
     fmt = _get(t, "format", tfile, "$")
     if not isinstance(fmt, str) or not fmt.startswith("g2tr-truth/"):
         raise TruthError(f"unknown format {fmt!r} (expected 'g2tr-truth/1')", file=tfile,
@@ -175,15 +190,7 @@ def load_truth(scene_dir: str | Path) -> SceneTruth:
     if fps <= 0 or n <= 0:
         raise TruthError("fps and n_frames must be positive", file=tfile, path="$")
 
-    script: dict[str, Any] = {}
-    spath = tpath.with_name("scene.json")
-    if spath.exists():
-        try:
-            script = json.loads(spath.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as e:
-            raise TruthError(f"not valid JSON ({e.msg} at line {e.lineno})",
-                             file=str(spath)) from None
-    sobj = {o.get("id"): o for o in script.get("objects", []) if isinstance(o, dict)}
+    sobj = {o.get("id"): o for o in (script or {}).get("objects", []) if isinstance(o, dict)}
 
     objs_raw = _get(t, "objects", tfile, "$")
     if not isinstance(objs_raw, dict) or not objs_raw:

@@ -1,0 +1,62 @@
+"""Observation sources by name: each turns a scene folder and a query into a log's records.
+
+``oracle`` and ``simulated`` read the scene's ``truth.json``; ``opencv`` reads only
+``video.mp4`` (``models.opencv``, which answers for the whole video, whatever the query).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from g2tr_belief.observations import VideoInfo
+
+__all__ = ["SourceError", "SOURCES", "get_source", "records_for"]
+
+Source = Callable[[Path, int, np.random.Generator], tuple[VideoInfo, list[Any]]]
+
+
+class SourceError(ValueError):
+    """An unknown source name or a scene folder a source cannot use."""
+
+
+def _oracle(scene_dir: Path, query_index: int, rng: np.random.Generator):
+    from .oracle import oracle_log
+    return oracle_log(scene_dir, query_index)
+
+
+def _simulated(scene_dir: Path, query_index: int, rng: np.random.Generator):
+    from .simulated import simulated_log
+    return simulated_log(scene_dir, query_index, rng)
+
+
+def _opencv(scene_dir: Path, query_index: int, rng: np.random.Generator):
+    video = scene_dir / "video.mp4"
+    if not video.exists():
+        raise SourceError(f"{scene_dir}: no video.mp4 for the opencv models")
+    from .opencv import observe_video
+    return observe_video(video, rng)
+
+
+#: Source name -> function(scene_dir, query_index, rng) -> (video line, records).
+SOURCES: dict[str, Source] = {"oracle": _oracle, "simulated": _simulated, "opencv": _opencv}
+
+
+def get_source(name: str) -> Source:
+    """The source called ``name``; a :class:`SourceError` naming the known ones otherwise."""
+    try:
+        return SOURCES[name]
+    except KeyError:
+        raise SourceError(f"unknown source {name!r} (known: {', '.join(SOURCES)})") from None
+
+
+def records_for(scene_dir: str | Path, source: str, query_index: int,
+                rng: np.random.Generator) -> tuple[VideoInfo, list[Any]]:
+    """Run source ``source`` on a scene folder for one query."""
+    d = Path(scene_dir)
+    if not d.is_dir():
+        raise SourceError(f"{d}: not a scene folder")
+    return get_source(source)(d, query_index, rng)

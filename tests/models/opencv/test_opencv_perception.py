@@ -1,0 +1,176 @@
+"""models.opencv on synthetic frames drawn with cv2, plus a committed real-clip baseline."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from models.opencv import (VideoReadError, color_names, detect_hands, fit_wood, object_evidence,
+                           observe_clip, read_video, table_region, to_lab)
+from models.opencv.objects import describe, object_mask, split_regions
+from models.opencv.video import Clip
+
+REAL = Path(__file__).resolve().parents[4] / "shared" / "data" / "g2tr-real"
+
+H, W = 360, 640
+TABLE_TOP = 110
+OBJECTS = {  # name -> (box x1, y1, x2, y2 in px, BGR colour)
+    "green": ((100, 200, 160, 280), (60, 170, 40)),
+    "orange": ((300, 180, 350, 300), (30, 110, 235)),
+    "blue": ((480, 220, 540, 270), (200, 120, 30)),
+}
+
+
+def wood_frame(rng: np.random.Generator, gain: float = 1.0) -> np.ndarray:
+    """A floor above TABLE_TOP, a light wood table below with grain and a lighting gradient."""
+    f = np.zeros((H, W, 3), np.float32)
+    f[:TABLE_TOP] = (205, 200, 190)
+    ys, xs = np.mgrid[TABLE_TOP:H, 0:W]
+    grain = 8 * np.sin(xs / 7.0 + 3 * np.sin(ys / 40.0))
+    light = 1.0 - 0.15 * xs / W
+    base = np.array([120, 170, 215], np.float32)  # BGR light wood
+    f[TABLE_TOP:] = (base[None, None] + grain[..., None]) * light[..., None]
+    f += rng.normal(0, 2.0, f.shape).astype(np.float32)
+    return np.clip(f * gain, 0, 255).astype(np.uint8)
+
+
+def draw_objects(f: np.ndarray, names=OBJECTS) -> np.ndarray:
+    f = f.copy()
+    for box, col in (OBJECTS[n] for n in names):
+        cv2.rectangle(f, box[:2], (box[2] - 1, box[3] - 1), col, -1)
+    return f
+
+
+def draw_arm(f: np.ndarray) -> np.ndarray:
+    f = f.copy()
+    cv2.rectangle(f, (380, 0), (420, 200), (40, 40, 40), -1)   # dark sleeve from the top border
+    cv2.ellipse(f, (400, 215), (24, 28), 0, 0, 360, (120, 150, 220), -1)  # the hand, skin colour
+    return f
+
+
+def segment(frame: np.ndarray):
+    lab = to_lab(frame)
+    wood = fit_wood(lab)
+    ev = object_evidence(lab, wood)
+    table = table_region(wood.mask)
+    labels = split_regions(object_mask(ev, table))
+    return describe(labels, ev, frame, float(table.sum())), table
+
+
+def test_objects_found_with_boxes_and_colours(rng):
+    blobs, table = segment(draw_objects(wood_frame(rng)))
+    assert table[300, 320] and not table[50, 320]
+    assert len(blobs) == 3
+    for name, (box, _) in OBJECTS.items():
+        err = [max(abs(b.box[i] - box[i]) for i in range(4)) for b in blobs]
+        k = int(np.argmin(err))
+        assert err[k] <= 3, (name, blobs[k].box, box)
+        assert blobs[k].colors[0] == name
+        assert blobs[k].score > 0.5
+        assert blobs[k].appearance.shape == (51,)
+        assert abs(blobs[k].appearance.sum() - 1.0) < 1e-9
+    orange = min(blobs, key=lambda b: abs(b.box[0] - 300))
+    assert orange.label == "bottle"  # 50 x 120 px: elongated
+
+
+def test_brightness_drift_creates_no_objects(rng):
+    for gain in (0.85, 1.15):
+        blobs, _ = segment(wood_frame(rng, gain))
+        assert blobs == []
+
+
+def test_arm_from_top_border_is_a_hand_not_an_object(rng):
+    ref = draw_objects(wood_frame(rng))
+    frame = draw_arm(ref)
+    lab, ref_lab = to_lab(frame), to_lab(ref)
+    change = object_evidence(lab, ref_lab)
+    wood = fit_wood(ref_lab)
+    table = table_region(wood.mask)
+    hands = detect_hands(change, frame, table)
+    assert len(hands.boxes) == 1
+    x1, y1, x2, y2 = hands.boxes[0]
+    assert abs(x1 - 376) <= 4 and abs(x2 - 424) <= 4 and abs(y2 - 243) <= 4
+    assert y1 <= TABLE_TOP + 4  # the part over the table starts at its far edge
+    assert hands.arm[10, 400] and not hands.arm[240, 130]
+    ev = object_evidence(lab, fit_wood(lab))
+    blobs = describe(split_regions(object_mask(ev, table, hands.arm)), ev, frame,
+                     float(table.sum()))
+    assert len(blobs) == 3  # the three objects, none for the arm
+
+
+def test_colour_names():
+    px = np.tile(np.array([[40, 40, 200]], np.uint8), (100, 1))
+    assert color_names(px) == ["red"]
+    white = np.tile(np.array([[235, 238, 240]], np.uint8), (100, 1))
+    assert color_names(white) == ["white"]
+
+
+def test_unreadable_file_raises(tmp_path):
+    bad = tmp_path / "clip.mp4"
+    bad.write_bytes(b"this is not a video" * 100)
+    with pytest.raises(VideoReadError, match="clip.mp4"):
+        read_video(bad)
+    with pytest.raises(VideoReadError, match="no such file"):
+        read_video(tmp_path / "missing.mp4")
+    assert issubclass(VideoReadError, ValueError)
+
+
+def test_truncated_file_raises(tmp_path, rng):
+    p = tmp_path / "t.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 30, (W, H))
+    for _ in range(40):
+        vw.write(wood_frame(rng))
+    vw.release()
+    clip = read_video(p, stride=3)
+    assert clip.n_frames == 40 and clip.indices[-1] == 39 and clip.frames.shape[1:] == (H, W, 3)
+    data = p.read_bytes()
+    p.write_bytes(data[: len(data) // 3])
+    with pytest.raises(VideoReadError, match="t.avi"):
+        read_video(p)
+
+
+def test_synthetic_clip_placing(rng):
+    """An object placed by a hand mid-clip: hands found in the middle, the object at the end."""
+    base = draw_objects(wood_frame(rng), ["green"])
+    frames = []
+    for t in range(30):
+        f = draw_objects(wood_frame(rng), ["green"] if t < 12 else ["green", "blue"])
+        if 10 <= t < 16:
+            f = draw_arm(f)
+        frames.append(f)
+    del base
+    clip = Clip(path="synthetic", frames=np.stack(frames), indices=np.arange(30), fps=10.0,
+                size=(W, H), n_frames=30, scale=1.0)
+    per = observe_clip(clip)
+    hand = [len(h.boxes) > 0 for h in per.hands]
+    assert not any(hand[:10]) and all(hand[10:16]) and not any(hand[17:])
+    assert len(per.interactions) == 1
+    last = per.objects[-1]
+    blue = OBJECTS["blue"][0]
+    assert any(max(abs(o.box[i] - blue[i]) for i in range(4)) <= 3 for o in last)
+    assert len(last) == 2
+
+
+def _iou(a, b):
+    x1, y1, x2, y2 = max(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), min(a[3], b[3])
+    i = max(0, x2 - x1) * max(0, y2 - y1)
+    return i / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - i)
+
+
+# Committed baseline: these items reach IoU >= 0.7 at the last frame (perception_probe.md).
+BASELINE = ["27", "39"]
+
+
+@pytest.mark.skipif(not (REAL / "items.json").is_file(), reason="real clips not present")
+@pytest.mark.parametrize("item_id", BASELINE)
+def test_real_clip_last_frame_baseline(item_id):
+    items = {it["id"]: it for it in json.loads((REAL / "items.json").read_text())["items"]}
+    it = items[item_id]
+    clip = read_video(REAL / it["video"], stride=4)
+    per = observe_clip(clip)
+    boxes = [tuple(v / clip.scale for v in o.box) for o in per.objects[-1]]
+    assert max(_iou(b, it["box"]) for b in boxes) >= 0.7
