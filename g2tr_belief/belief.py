@@ -74,6 +74,9 @@ class BeliefParams:
     run_match_iou: float = 0.5  # a tracker-run box this close to a detection is that detection
     min_track_seen: int = 2  # tracks seen fewer times are clutter, not candidates
     stitch: bool = True  # join fragments of one object offline (see stitching.py)
+    # a single sighting after this many unseen detector frames, alone again after it, is taken
+    # for clutter that hit a dormant track rather than the object coming back
+    isolated_gap: int = 5
     stitching: StitchParams = field(default_factory=StitchParams)
 
 
@@ -251,7 +254,9 @@ class Belief:
         out = []
         for tid in self.tracker.track_ids:
             h = self.tracker.history(int(tid))
-            frames, boxes, seen = h.frames, h.boxes, h.seen
+            frames, boxes, seen = h.frames, h.boxes, _drop_isolated(h.frames, h.seen,
+                                                                    self._dense_frames,
+                                                                    self.params.isolated_gap)
             if int(seen.sum()) < self.params.min_track_seen:
                 continue
             cols = self._colors.get(tid, {})
@@ -453,6 +458,31 @@ class _RunBox:
     track: Track
     run_id: int
     kind: str = "track"
+
+
+def _drop_isolated(frames: NDArray[np.int64], seen: NDArray[np.bool_], dense: Sequence[int],
+                   gap: int, burst: int = 2) -> NDArray[np.bool_]:
+    """``seen`` without lone bursts: at most ``burst`` sightings in a row on consecutive detector
+    frames, with at least ``gap`` unseen detector frames before them and after them (the video's
+    end counts as after), are clutter that hit a dormant track, not the object coming back."""
+    if gap <= 0 or seen.sum() <= burst:
+        return seen
+    d = np.asarray(dense, dtype=np.int64)
+    idx = np.flatnonzero(seen)
+    rank = np.searchsorted(d, frames[idx])
+    out = seen.copy()
+    # split the sightings into runs on consecutive detector frames
+    breaks = np.flatnonzero(np.diff(rank) > 1) + 1
+    runs = np.split(np.arange(len(idx)), breaks)
+    for r, run in enumerate(runs):
+        if r == 0 or len(run) > burst:
+            continue
+        before = rank[run[0]] - rank[runs[r - 1][-1]] - 1
+        after = (rank[runs[r + 1][0]] - rank[run[-1]] - 1) if r + 1 < len(runs) \
+            else len(d) - rank[run[-1]] - 1
+        if before >= gap and (after >= gap or r + 1 == len(runs)):
+            out[idx[run]] = False
+    return out
 
 
 def _params_to_dict(p: BeliefParams) -> dict[str, Any]:

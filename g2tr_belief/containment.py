@@ -136,7 +136,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                 continue
             cls_w = p.container_weight if any(other.class_p(c) > 0.3 for c in CONTAINER_CLASSES) \
                 or (other.top_class in CONTAINER_CLASSES) else 1.0
-            logw[other.id] = math.log(best * cls_w)
+            logw[other.id] = math.log(best * cls_w * p_real(other))
         held_ids = [k for k in logw if isinstance(k, int)]
         succ = _successors(tv, last, tracks, held_ids, win)
         if held_ids and max(math.exp(logw[k]) for k in held_ids) >= 0.5 * p.container_weight \
@@ -196,6 +196,12 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
     return out
 
 
+def p_real(tv: TrackView, scale: float = 3.0) -> float:
+    """Chance a track is a real object rather than a run of false detections, from how often it
+    was seen: ``1 - exp(-n_seen / scale)`` (3 sightings: 0.63, 10: 0.96)."""
+    return 1.0 - math.exp(-tv.n_seen / scale)
+
+
 def _class_similarity(a: TrackView, b: TrackView) -> float:
     """``sum_c p_a(c) p_b(c)``: the chance two tracks are of the same class (0.5 if unknown)."""
     if not a.class_logp or not b.class_logp:
@@ -209,8 +215,13 @@ def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[Track
     fit in (0, 1] (class similarity times place)."""
     out: dict[int, float] = {}
     by_id = {o.id: o for o in tracks}
+    mine = set(tv.seen_frames.tolist())
     for n in tracks:
-        if n.id == tv.id or n.n_seen == 0 or n.first_seen <= tv.last_seen:
+        if n.id == tv.id or n.n_seen == 0 or n.first_seen <= tv.last_seen - win:
+            continue
+        # born a little before this one was last seen is allowed (the tracker started a new
+        # track while the old one was still coasting), seen together for long is not
+        if len(mine & set(n.seen_frames.tolist())) > 3:
             continue
         first = n.box_at(n.first_seen)
         assert first is not None
@@ -223,7 +234,7 @@ def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[Track
             gap = max(hb[0] - first[2], first[0] - hb[2], hb[1] - first[3], first[1] - hb[3], 0.0)
             place = max(place, math.exp(-gap / (0.5 * size)))
         # a hand may carry it some way before letting go: the place only adds to the fit
-        fit = (0.3 + 0.7 * place) * _class_similarity(tv, n)
+        fit = (0.3 + 0.7 * place) * _class_similarity(tv, n) * p_real(n)
         if fit > 0.05:
             out[n.id] = fit
     return out

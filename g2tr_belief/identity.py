@@ -104,31 +104,34 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                     matched[k] = c
         out[f"choice of option {ch.chosen} at frame {ch.frame} ({ch.source}) #{i}"] = \
             choice_loglik(matched, ch.chosen, len(ch.options), card)
-    if query.object_class:
-        want = class_match(query.object_class)
-        for i, (det, card) in enumerate(ev.phrases):
-            if det.phrase is None or not (set(det.phrase.lower().split()) & want):
-                continue
-            keep = [k for k, lab in enumerate(det.labels) if lab.lower() in want or
-                    set(lab.lower().split()) & want]
-            hit = np.zeros(n, dtype=bool)
-            visible = np.zeros(n, dtype=bool)
-            for k, tv in enumerate(tracks):
-                b = tv.box_at(det.frame)
-                if b is None or not tv.seen_near(det.frame, 5):
-                    continue
-                visible[k] = True
-                if keep and iou_matrix(b[None], det.boxes[keep]).max() >= min_iou:
-                    hit[k] = True
-            if not visible.any():
-                continue
-            pd, acc = card.p_detect, card.label_accuracy
-            wrong = (1 - acc) / max(card.n_labels - 1, 1)
-            ratio_hit = math.log(acc / wrong)
-            ratio_miss = math.log((1 - pd * acc) / (1 - pd * wrong))
-            ll = np.where(hit, ratio_hit, np.where(visible, ratio_miss, 0.0))
-            out[f"phrase '{det.phrase}' at frame {det.frame} ({det.source}) #{i}"] = ll - ll.max()
+    for i, (det, card) in enumerate(ev.phrases):
+        # A phrase that is only a class word ("cup") says which objects are cups, which the
+        # detector stream already tells; a referring expression ("the yellow cube in the middle")
+        # points at one object, like a choice among the objects visible then.
+        if det.phrase is None or len(det.boxes) == 0 or not _is_referring(det.phrase):
+            continue
+        boxes = [tv.box_at(det.frame) for tv in tracks]
+        have = [k for k, b in enumerate(boxes) if b is not None and
+                tracks[k].seen_near(det.frame, 30)]
+        if not have:
+            continue
+        best = int(np.argmax(det.scores))
+        iou = iou_matrix(np.array([boxes[k] for k in have]), det.boxes[best][None])[:, 0]
+        matched = np.full(n, -1, dtype=np.int64)
+        hit = int(np.argmax(iou))
+        matched[[k for k in have]] = 1  # shown, not pointed at
+        if iou[hit] >= min_iou:
+            matched[have[hit]] = 0  # pointed at
+        n_opts = max(len(have), 2)
+        ll = choice_loglik(matched, 0, n_opts, ChoiceCard(card.referring_accuracy))
+        out[f"referring phrase '{det.phrase}' at frame {det.frame} ({det.source}) #{i}"] = ll
     return out
+
+
+def _is_referring(phrase: str) -> bool:
+    """More than a class word: an attribute, a place or a relation ("the red cup on the left")."""
+    words = [w for w in phrase.lower().replace(".", " ").split() if w not in ("the", "a", "an")]
+    return len(words) >= 2
 
 
 def _syn_logp(tv: TrackView, label: str) -> dict[str, float]:

@@ -94,8 +94,10 @@ def _moving_intervals(t: NDArray[np.int64], c: NDArray[np.float64], size: float,
         return []
     w = max(1, int(round(p.window_s * fps)))
     thr = max(p.move_min_px, p.move_frac * size)
-    lo = np.searchsorted(t, t - w)
-    hi = np.searchsorted(t, t + w, side="right") - 1
+    # the nearest samples at or beyond the window's ends: a gap in the sightings (a hand over
+    # the object) widens the window instead of hiding the motion across it
+    lo = np.clip(np.searchsorted(t, t - w, side="right") - 1, 0, len(t) - 1)
+    hi = np.clip(np.searchsorted(t, t + w, side="left"), 0, len(t) - 1)
     disp = np.linalg.norm(c[hi] - c[lo], axis=1)
     moving = disp > thr
     out: list[tuple[int, int]] = []

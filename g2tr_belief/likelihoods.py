@@ -87,6 +87,7 @@ class DetectorCard:
     box_sigma_px: float = 4.0
     label_accuracy: float = 0.9
     n_labels: int = 15
+    referring_accuracy: float = 0.5  # a referring expression's top box is the object meant
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,7 +128,7 @@ def _build(cls: type, d: Any, base: Any, file: str | None, path: str) -> Any:
         if v < 0:
             raise CardError(f"expected a non-negative number, got {v!r}", file=file,
                             path=f"{path}.{k}")
-        if (k.startswith("p_") or k in ("accuracy", "outlier_p", "label_accuracy")) and v > 1:
+        if (k.startswith("p_") or k.endswith("accuracy") or k == "outlier_p") and v > 1:
             raise CardError(f"expected a probability in [0, 1], got {v!r}", file=file,
                             path=f"{path}.{k}")
         kw[k] = int(v) if names[k].type in ("int", int) else float(v)
