@@ -107,6 +107,8 @@ class ObjectSpec:
     container : whether things can be put in it or covered by it.
     shape : ``circle``, ``ellipse`` or ``rect`` (silhouette family).
     texture : optional texture word (drawing only).
+    inverted : a container that starts upside down (optional key ``inverted``; the cups of a
+        shell game); ``uncover`` puts a container back the way it started.
     """
 
     id: str
@@ -117,6 +119,7 @@ class ObjectSpec:
     container: bool
     shape: str
     texture: str | None = None
+    inverted: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -286,7 +289,10 @@ def _validate(data: Any, fname: str) -> Script:
         objects.append(ObjectSpec(
             id=o["id"], cls=cls, color=str(o["color"]), size=(w, h), at=at,
             container=bool(o.get("container", False)),
-            shape=str(o.get("shape", default_shape(cls))), texture=o.get("texture")))
+            shape=str(o.get("shape", default_shape(cls))), texture=o.get("texture"),
+            inverted=bool(o.get("inverted", False))))
+        if objects[-1].inverted and not objects[-1].container:
+            raise err(f"{p}.inverted", "only a container can start upside down")
     for i, a in enumerate(objects):
         for j in range(i):
             b = objects[j]
@@ -427,9 +433,9 @@ def _check_states(order: list[Action], by_id: Mapping[str, ObjectSpec], err: Any
                 del holder[x]
         elif a.verb == "put_in":
             assert t is not None
-            if children(t, ("under",)):
-                raise err(f"actions[{a.index}].target", f"put_in: {t!r} is upside down covering "
-                                                        f"something at {a.start} s")
+            if children(t, ("under",)) or by_id[t].inverted:
+                raise err(f"actions[{a.index}].target", f"put_in: {t!r} is upside down at "
+                                                        f"{a.start} s")
             if children(t, ("on",)):
                 raise err(f"actions[{a.index}].target", f"put_in: {t!r} has something stacked "
                                                         f"on it at {a.start} s")

@@ -238,8 +238,9 @@ class _Sim:
         n = len(self.ids)
         return _State(pos=np.array([o.at for o in self.script.objects], np.float64),
                       parent=np.full(n, -1, np.int64), kind=np.zeros(n, np.int8),
-                      offset=np.zeros((n, 2)), inverted=np.zeros(n, bool),
-                      filled=np.zeros(n, bool), z=np.arange(n, dtype=np.int64))
+                      offset=np.zeros((n, 2)),
+                      filled=np.zeros(n, bool), z=np.arange(n, dtype=np.int64),
+                      inverted=np.array([o.inverted for o in self.script.objects], bool))
 
     def begin(self, a: Action, s: _State) -> _State:
         """The state the action starts from: the acted-on objects leave what they stood on,
@@ -355,7 +356,7 @@ class _Sim:
             s.pos[o] = p0 + (np.array(a.to) - p0) * ease(u)
             scale[o] = 1 + 0.08 * math.sin(math.pi * u)
             if u >= 1.0:
-                s.inverted[o] = False
+                s.inverted[o] = self.script.objects[o].inverted
         elif v == "stack":
             pt = wp[t]
             s.pos[o] = p0 + (pt - p0) * ease(u)
@@ -382,8 +383,6 @@ class _Sim:
 
     def commit(self, a: Action, s0: _State, counter: int) -> tuple[_State, int]:
         s = self.pose(a, s0, 1.0).state
-        s.inverted[self.idx[a.object]] = a.verb == "cover" or (
-            bool(s.inverted[self.idx[a.object]]) and a.verb != "uncover")
         driven = [self.idx[a.object]] + ([self.idx[a.target]] if a.verb == "swap" else [])
         for i in driven:
             for j in [i] + s.descendants(i):

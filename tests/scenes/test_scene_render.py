@@ -91,3 +91,17 @@ def test_noise_is_seeded() -> None:
     c = render_frames(DEMO, [5], clean=True)[0]
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     assert 1.0 < np.abs(a.astype(float) - c.astype(float)).mean() < 12.0
+
+
+def test_shell_game_cups_look_identical_at_the_end() -> None:
+    # All three cups start upside down, so the one over the ball cannot be told by its look.
+    w = simulate(scenes.library_path("shell-game"))
+    frame = render_frames(w, [w.n_frames - 1], clean=True)[0]
+    crops = []
+    for cup in ("cup_a", "cup_b", "cup_c"):
+        x1, y1, x2, y2 = (int(round(v)) for v in w.boxes[-1, w.index(cup)])
+        crops.append(frame[y1:y2, x1:x2].astype(int))
+    mask = scenes.appearance.silhouette("ellipse", 70, 70)
+    for c in crops[1:]:
+        assert np.abs(c - crops[0])[mask].max() == 0
+    assert w.carrier_id("ball") == "cup_b" and w.inverted[-1].sum() == 3

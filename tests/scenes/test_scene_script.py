@@ -119,6 +119,11 @@ CASES = [
      "the same object"),
     ("answer unknown", mk(queries__0__answer="mug"), "queries[0].answer", "unknown object id"),
     ("exclusive tags", mk(queries__0__tags=["SH", "MH"]), "queries[0].tags", "exclude"),
+    ("inverted non-container", mk(objects__1__inverted=True), "objects[1].inverted",
+     "only a container"),
+    ("put_in an upside-down container", mk(objects__0__inverted=True, actions__1={
+        "verb": "put_in", "object": "ball", "target": "cup", "start": 4.0, "end": 6.0}),
+     "actions[1].target", "upside down"),
     ("unknown top-level key", mk(colour="red"), "$", "unknown key"),
 ]
 
