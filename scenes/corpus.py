@@ -35,7 +35,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -399,7 +399,6 @@ class _Facts:
 
 def _descriptions(f: _Facts, rng: np.random.Generator) -> list[_Desc]:
     out: list[_Desc] = []
-    ev = f.events
     for i in range(f.n):
         for colour in (False, True):
             base = f.by_np(i, colour)
@@ -539,7 +538,7 @@ def _event_descs(f: _Facts, i: int, out: list[_Desc], rng: np.random.Generator) 
                 # events this phrase could mean: same verb and role, the other participant
                 # the same when the phrase names it; swap: either participant
                 def fits(q: int, role: str = role, names_other: bool = names_other,
-                         e: tuple[str, int, int | None] = e) -> bool:
+                         e: tuple[str, int, int | None] = e, verb: str = verb) -> bool:
                     eq = ev[q]
                     if eq[0] != verb:
                         return False

@@ -360,7 +360,7 @@ def _validate(data: Any, fname: str) -> Script:
                               target=a.get("target"), to=to, region=region, index=i))
 
     order = sorted(actions, key=lambda a: (a.start, a.index))
-    for prev, cur in zip(order, order[1:]):
+    for prev, cur in zip(order, order[1:], strict=False):
         if cur.start < prev.end:
             raise err(f"actions[{cur.index}].start",
                       f"overlaps actions[{prev.index}] ({prev.verb} {prev.start}-{prev.end} s)")

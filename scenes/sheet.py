@@ -33,7 +33,7 @@ def contact_sheet(paths: Sequence[str | Path], out_png: str | Path, *, columns: 
         if not picks:
             picks = [(0, "still")]
         frames = render_frames(world, [f for f, _ in picks])
-        for (f, verb), img in zip(picks, frames):
+        for (f, verb), img in zip(picks, frames, strict=True):
             small = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
             cv2.rectangle(small, (0, 0), (small.shape[1], 18), (0, 0, 0), -1)
             cv2.putText(small, f"{sc.name}: {verb} (frame {f})", (4, 13),

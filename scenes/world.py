@@ -172,7 +172,7 @@ class _State:
     filled: NDArray[np.bool_]
     z: NDArray[np.int64]  # placement counter: later placed, drawn later
 
-    def copy(self) -> "_State":
+    def copy(self) -> _State:
         return _State(self.pos.copy(), self.parent.copy(), self.kind.copy(), self.offset.copy(),
                       self.inverted.copy(), self.filled.copy(), self.z.copy())
 
@@ -626,7 +626,7 @@ def _visibility(f: int, shown: Sequence[int], boxes: NDArray[np.float64], kinds:
         x1, y1, x2, y2 = ib[i]
         above = [j for j in shown[r + 1:] if ib[j][0] < x2 and x1 < ib[j][2]
                  and ib[j][1] < y2 and y1 < ib[j][3]]
-        hh = [h for h, hb in zip(hands, hand_boxes) if hb[0] < x2 and x1 < hb[2]
+        hh = [h for h, hb in zip(hands, hand_boxes, strict=True) if hb[0] < x2 and x1 < hb[2]
               and hb[1] < y2 and y1 < hb[3]]
         if not above and not hh:
             visible[f, i] = visible_obj[f, i] = 1.0
