@@ -1,0 +1,136 @@
+"""``g2tr demo``: the built-in demo scene end to end (CONTRACT.md §4).
+
+Renders ``scenes/library/demo.scene.json`` into ``DIR/scene``, observes every query of it with the
+simulated models (the G2TR pipeline's calls with the noise of their cards; the oracle when the
+simulated source fails, and the printed answer says so), grounds each query with the belief,
+scores the answer against the scene's truth (IoU >= 0.7 with the answer box, pixel-inclusive, as
+the paper scores), prints a readable answer, and writes ``DIR/run.json``, ``DIR/overlay.mp4``
+(with ``DIR/overlay.webm`` for the browser) and ``DIR/report.html``.
+"""
+
+from __future__ import annotations
+
+import sys
+import textwrap
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+import models
+import scenes
+from experiments.report_cli import build_run_report, save_run
+from g2tr_belief.belief import Belief
+from g2tr_belief.observations import read_log
+from g2tr_belief.viz.progress import progress
+from models.truth import load_truth
+
+__all__ = ["run_demo", "box_iou_inclusive", "RIGHT_IOU"]
+
+RIGHT_IOU = 0.7  # the paper's threshold
+
+
+def box_iou_inclusive(a: Any, b: Any) -> float:
+    """IoU of two ``[x1, y1, x2, y2]`` boxes with pixel-inclusive sizes (``x2 - x1 + 1``)."""
+    ax1, ay1, ax2, ay2 = (float(v) for v in a)
+    bx1, by1, bx2, by2 = (float(v) for v in b)
+    iw = min(ax2, bx2) - max(ax1, bx1) + 1
+    ih = min(ay2, by2) - max(ay1, by1) + 1
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    ua = (ax2 - ax1 + 1) * (ay2 - ay1 + 1) + (bx2 - bx1 + 1) * (by2 - by1 + 1) - inter
+    return float(inter / ua)
+
+
+def _observe(scene_dir: Path, qi: int, seed: int) -> tuple[Path, str, str | None]:
+    """The log of query ``qi``: simulated when that works, else the oracle (with the reason)."""
+    try:
+        return models.observe(scene_dir, "simulated", qi, np.random.default_rng(seed)), \
+            "simulated", None
+    except Exception as e:  # the oracle still shows the engine end to end
+        why = f"{type(e).__name__}: {e}"
+        return models.observe(scene_dir, "oracle", qi, np.random.default_rng(seed)), "oracle", why
+
+
+def run_demo(out_dir: Path, *, seed: int = 0, quiet: bool = False, overlay: bool = True,
+             out: TextIO | None = None) -> int:
+    """Run the demo into ``out_dir``; returns the exit status (0).
+
+    Parameters
+    ----------
+    out_dir : folder to write (created).
+    seed : seed of the simulated models' noise.
+    quiet : no progress bars.
+    overlay : write the overlay videos (the report links them).
+    out : where the readable answer goes (stdout).
+    """
+    w = out or sys.stdout
+    t0 = time.perf_counter()
+    d = Path(out_dir)
+    scene_json = scenes.library_path("demo")
+    scene_dir = d / "scene"
+    scenes.render(scene_json, scene_dir)
+    truth = load_truth(scene_dir)
+    script = scenes.load_script(scene_json)
+    video = scene_dir / "video.mp4"
+    print(f"g2tr demo: scene {script.name!r}, {truth.duration_s:.1f} s at {truth.fps:g} fps "
+          f"({truth.n_frames} frames), rendered into {scene_dir}", file=w)
+    queries: list[dict[str, Any]] = []
+    sources: set[str] = set()
+    for qi, qt in enumerate(truth.queries):
+        log_path, source, why = _observe(scene_dir, qi, seed)
+        sources.add(source)
+        log = read_log(log_path)
+        with progress(f"ground q{qi}", quiet):
+            b = Belief.from_log(log, video_path=video)
+            post = b.posterior(qt.instruction)
+            explain = b.explain(qt.instruction)
+        ans = post.to_dict()
+        iou = box_iou_inclusive(post.box, qt.answer_box) if post.box is not None else 0.0
+        ok = iou >= RIGHT_IOU
+        top = post.candidates[0] if post.candidates else None
+        print(f"\nQuery {qi + 1}: {qt.instruction!r}", file=w)
+        src_line = ("simulated models (the G2TR pipeline's calls with the noise of the models' "
+                    f"cards, seed {seed})" if source == "simulated" else
+                    f"oracle (the truth as observations; the simulated source failed: {why})")
+        print(f"  Observed by: {src_line}; {len(log.records)} records", file=w)
+        if top is None:
+            print("  Answered:    nothing (no object was tracked)", file=w)
+        else:
+            name = b.track_views()
+            cls = {tv.id: tv.top_class for tv in name}
+            k = int(top.id[1:]) if top.id[1:].isdigit() else None
+            what = f"{top.id} ({cls.get(k) or 'object'})" if k is not None else top.id
+            where = ("it left the view: no box" if top.box is None else
+                     "box [" + ", ".join(f"{v:.0f}" for v in top.box) + "] px at the last frame")
+            held = "" if top.carrier in (None, top.id) else \
+                f", hidden in {top.carrier} ({cls.get(int(top.carrier[1:])) or 'object'})"
+            ev = "" if post.event_seconds is None else \
+                f"; the event most likely at {post.event_seconds:.1f} s"
+            print(f"  Answered:    {what}{held}, {where}{ev}", file=w)
+            sure = ("sure" if top.p >= 0.9 else "fairly sure" if top.p >= 0.7 else
+                    "unsure" if top.p >= 0.4 else "guessing")
+            runner = (f"; runner-up {post.candidates[1].id} at p = {post.candidates[1].p:.2f}"
+                      if len(post.candidates) > 1 else "")
+            print(f"  How sure:    p = {top.p:.2f} ({sure}){runner}", file=w)
+        print(f"  Scored:      {'right' if ok else 'wrong'}: IoU {iou:.2f} with the box of "
+              f"{qt.answer!r} (right at >= {RIGHT_IOU})", file=w)
+        print("  Why:", file=w)
+        for line in explain.splitlines():
+            print(textwrap.fill(line, width=100, initial_indent="    ",
+                                subsequent_indent="      "), file=w)
+        queries.append({"index": qi, "instruction": qt.instruction,
+                        "log": str(log_path.relative_to(d)), "models": source,
+                        "answer": ans, "explain": explain,
+                        "truth": {"object": qt.answer, "iou": iou, "correct": ok,
+                                  "tags": list(qt.tags)}})
+    save_run(d, {"name": "demo", "scene": str(scene_json.name), "video": "scene/video.mp4",
+                 "models": "+".join(sorted(sources)), "method": "belief", "seed": seed,
+                 "video_evidence": True, "queries": queries})
+    report = build_run_report(d, overlay=overlay, quiet=quiet)
+    right = sum(1 for q in queries if q["truth"]["correct"])
+    print(f"\n{right}/{len(queries)} right. Wrote {d / 'overlay.mp4'} (and overlay.webm for "
+          f"browsers) and {report} in {time.perf_counter() - t0:.1f} s.", file=w)
+    return 0
