@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["iou_matrix", "mahalanobis_sq", "nll_cost", "associate"]
+__all__ = ["iou_matrix", "mahalanobis_sq", "nll_cost", "associate", "gated_assignment"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -115,18 +115,17 @@ def nll_cost(x: ArrayLike, P: ArrayLike, H: ArrayLike, R: ArrayLike, z: ArrayLik
     return 0.5 * (d2 + logdet[:, None] + m * _LOG_2PI)
 
 
-def _strict_row_minima(c: FloatArray) -> IntArray | None:
-    """Each row's argmin when every row has a strict minimum and no two rows share a column."""
-    j = np.argmin(c, axis=1)
-    rows = np.arange(c.shape[0])
-    best = c[rows, j]
-    second = c.copy()
-    second[rows, j] = np.inf
-    if c.shape[1] > 1 and not np.all(second.min(axis=1) > best):
-        return None
-    if np.unique(j).size != j.size:
-        return None
-    return j
+def gated_assignment(cost: FloatArray, max_cost: float) -> tuple[IntArray, IntArray]:
+    """The core of :func:`associate` without validation: matched ``(rows, cols)``, rows sorted.
+
+    ``cost`` (N, M) float64 with N, M >= 1 is clipped at ``max_cost`` in place.
+    """
+    np.minimum(cost, max_cost, out=cost)
+    r, c = linear_sum_assignment(cost)
+    keep = cost[r, c] < max_cost
+    if not keep.all():
+        r, c = r[keep], c[keep]
+    return r, c
 
 
 def associate(cost: ArrayLike, max_cost: float) -> tuple[IntArray, IntArray, IntArray]:
@@ -146,13 +145,6 @@ def associate(cost: ArrayLike, max_cost: float) -> tuple[IntArray, IntArray, Int
     unmatched_rows : ndarray of int64, shape (N - K,)
     unmatched_cols : ndarray of int64, shape (M - K,)
 
-    Notes
-    -----
-    The result equals ``linear_sum_assignment`` on the clipped matrix. Two reductions are used
-    because they provably give the same matching: rows and columns with no pair under the gate
-    are set aside (they contribute ``max_cost`` whatever they are paired with), and when every
-    remaining row (if rows <= columns, else every column) has a strict minimum in a distinct
-    column, that is the unique optimum, so the solver is skipped.
     """
     c = np.asarray(cost, dtype=np.float64)
     if c.ndim != 2:
@@ -165,25 +157,8 @@ def associate(cost: ArrayLike, max_cost: float) -> tuple[IntArray, IntArray, Int
     empty = np.empty((0, 2), dtype=np.int64)
     if n == 0 or m == 0:
         return empty, np.arange(n, dtype=np.int64), np.arange(m, dtype=np.int64)
-    ok = c < max_cost
-    rows = np.flatnonzero(ok.any(axis=1))
-    cols = np.flatnonzero(ok.any(axis=0))
-    if rows.size == 0:
-        return empty, np.arange(n, dtype=np.int64), np.arange(m, dtype=np.int64)
-    sub = np.minimum(c[np.ix_(rows, cols)], max_cost)
-    if rows.size <= cols.size:
-        j = _strict_row_minima(sub)
-        r_sel, c_sel = (np.arange(rows.size), j) if j is not None else (None, None)
-    else:
-        i = _strict_row_minima(sub.T)
-        r_sel, c_sel = (i, np.arange(cols.size)) if i is not None else (None, None)
-    if r_sel is None:
-        r_sel, c_sel = linear_sum_assignment(sub)
-    keep = sub[r_sel, c_sel] < max_cost
-    mr = rows[r_sel[keep]]
-    mc = cols[c_sel[keep]]
-    order = np.argsort(mr, kind="stable")
-    matches = np.stack([mr[order], mc[order]], axis=1).astype(np.int64)
+    r, col = gated_assignment(c.copy(), max_cost)
+    matches = np.stack([r, col], axis=1).astype(np.int64)
     um_r = np.ones(n, dtype=bool)
     um_r[matches[:, 0]] = False
     um_c = np.ones(m, dtype=bool)

@@ -1,0 +1,59 @@
+"""The tracker benchmark: stream, CLEAR-MOT counting and the result's shape (not timed)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from experiments.bench import main, make_stream, mot_quality, run_bench
+
+
+def test_stream_is_seeded_and_well_formed() -> None:
+    a = make_stream(4, 50, np.random.default_rng(3))
+    b = make_stream(4, 50, np.random.default_rng(3))
+    assert a.truth.shape == (50, 4, 4)
+    for x, y in zip(a.boxes, b.boxes, strict=True):
+        np.testing.assert_array_equal(x, y)
+        assert np.all(x[:, 2] > x[:, 0]) and np.all(x[:, 3] > x[:, 1])
+    n_det = sum(len(x) for x in a.boxes)
+    # 4 objects x 50 frames x p_detect 0.9 plus Poisson(1) clutter per frame: about 230.
+    assert 180 < n_det < 290
+
+
+def test_mot_quality_counts_by_hand() -> None:
+    truth = np.array([[[0, 0, 10, 10], [20, 0, 30, 10]]] * 3, dtype=float)
+    # Frame 0: both right (ids 7, 8). Frame 1: ids swapped -> 2 switches. Frame 2: one missing,
+    # one extra box far away -> 1 FN, 1 FP.
+    rep = [
+        (np.array([7, 8]), truth[0]),
+        (np.array([8, 7]), truth[1]),
+        (np.array([8, 9]), np.array([[0, 0, 10, 10], [100, 100, 110, 110]], dtype=float)),
+    ]
+    q = mot_quality(truth, rep)
+    assert q["gt"] == 6 and q["tp"] == 5 and q["fp"] == 1 and q["id_switches"] == 2
+    assert q["recall"] == pytest.approx(5 / 6)
+    assert q["precision"] == pytest.approx(5 / 6)
+    assert q["mota"] == pytest.approx(1 - (1 + 1 + 2) / 6)
+
+
+def test_run_bench_shape_and_quality() -> None:
+    r = run_bench(objects=5, frames=300, seed=0, repeats=1)
+    assert r["objects"] == 5 and r["frames"] == 300 and r["query_ms"] is None
+    for k in ("fps", "p50_ms", "p99_ms", "peak_mb"):
+        assert isinstance(r[k], float) and r[k] > 0
+    assert set(r["peers"]) == {"bytetrack", "norfair"}
+    for pr in r["peers"].values():
+        assert pr["fps"] > 0 and 0 <= pr["quality"]["recall"] <= 1
+    q = r["quality"]
+    # Committed baseline on this seeded stream: near-complete coverage, no identity switch.
+    assert q["recall"] >= 0.98 and q["precision"] >= 0.98 and q["id_switches"] <= 1
+    json.dumps(r)
+
+
+def test_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--objects", "2", "--frames", "40", "--repeats", "1", "--no-peers", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["objects"] == 2 and out["peers"] == {}
+    assert main(["--frames", "0", "--json"]) == 2
