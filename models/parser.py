@@ -265,7 +265,7 @@ def parse_detailed(text: str) -> ParseDetail:
         elif q.verb in _WEAK and v not in _WEAK:
             # the rules fell back to a generic verb: take the wording's verb only when it beats
             # every phrasing of the rules' verb by a clear margin
-            own = max((float(x) for k, x in zip(keys, sims) if k[0] == q.verb), default=-1.0)
+            own = max((float(x) for k, x in zip(keys, sims, strict=True) if k[0] == q.verb), default=-1.0)
             if vscore >= VERB_THRESHOLD and vscore - own >= VERB_MARGIN:
                 q = replace(q, verb=v, role=role)
                 verb_from = "embedding"

@@ -548,7 +548,7 @@ class _Sim:
         return word, chosen.box, f, False
 
     def run(self) -> list[Any]:
-        vc, ec, tc = self.cards.vlm, self.cards.event_localizer, self.cards.tracker
+        vc, ec = self.cards.vlm, self.cards.event_localizer
         tq = temporal_question(self.q)
         self.emit(Parse(source=vc.source, instruction=self.qt.instruction, temporal_question=tq,
                         object_question=f"the {self.q.object_class or 'object'}",

@@ -72,7 +72,7 @@ def _grounded_box(recs: list[Any]) -> tuple[int, list[float]] | None:
             return r.frame, _box(r.options[r.chosen])
         if isinstance(r, Detections) and r.phrase is not None:
             word = r.phrase.lower()
-            kept = [b for b, s, lab in zip(r.boxes, r.scores, r.labels)
+            kept = [b for b, s, lab in zip(r.boxes, r.scores, r.labels, strict=True)
                     if lab.lower() == word and s >= SCORE_THRESHOLD]
             if len(kept) == 1:
                 return r.frame, _box(kept[0])
