@@ -80,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
                                           / "g2tr-real"))
     ap.add_argument("--stride", type=int, default=2)
     ap.add_argument("--overlays", default="")
+    ap.add_argument("--no-change-split", action="store_true")
+    ap.add_argument("--no-carry", action="store_true")
     args = ap.parse_args(argv)
     data = Path(args.data)
     items = json.loads((data / "items.json").read_text())["items"]
@@ -93,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
     for video, its in by_clip.items():
         t0 = time.perf_counter()
         clip = read_video(data / video, stride=args.stride)
-        per = observe_clip(clip)
+        per = observe_clip(clip, split_by_change=not args.no_change_split,
+                           carry=not args.no_carry)
         secs = time.perf_counter() - t0
         last = per.objects[-1]
         boxes = [tuple(v / clip.scale for v in o.box) for o in last]

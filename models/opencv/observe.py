@@ -106,13 +106,16 @@ def _carry_occluded(prev: Sequence[ObjectBlob], cur: list[ObjectBlob],
             # Only when the hand covers much of it; an uncovered miss means it is gone.
             if share >= 0.25:
                 out.append(replace(p, occluded=True, score=p.score * 0.9))
-        elif bi >= 0 and share >= 0.05 and out[bi].area < 0.8 * p.area and best >= 0.3:
-            out[bi] = replace(p, occluded=True, score=p.score * 0.95)
     return out
 
 
-def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80) -> Perception:
-    """Run the perception over a decoded clip; see the module docstring."""
+def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
+                 split_by_change: bool = True, carry: bool = True) -> Perception:
+    """Run the perception over a decoded clip; see the module docstring.
+
+    ``split_by_change`` and ``carry`` switch off the change-blob splitting and the occlusion
+    carry-over (for ablations).
+    """
     t0 = time.perf_counter()
     frames = clip.frames
     ref = median_background(frames)
@@ -165,13 +168,16 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80) 
     prev: list[ObjectBlob] = []
     for i, g in enumerate(norm):
         lab = to_lab(g)
-        ev = object_evidence(lab, wood)
+        # The wood of this very frame (its chroma from the reference): a fit on the reference
+        # would mix in wherever things moved during the clip.
+        ev = object_evidence(lab, fit_wood(lab, chroma=wood.chroma))
         labels = object_mask(ev, table, hands[i].arm)
         done = [it.change for it in reversed(inter)
-                if it.change is not None and it.end < clip.indices[i]]
+                if split_by_change and it.change is not None and it.end < clip.indices[i]]
         labels = split_regions(labels, done)
         cur = describe(labels, ev, g, table_area)
-        cur = _carry_occluded(prev, cur, hands[i].arm)
+        if carry:
+            cur = _carry_occluded(prev, cur, hands[i].arm)
         objects.append(tuple(cur))
         prev = cur
     return Perception(clip=clip, table=table, hands=tuple(hands), objects=tuple(objects),

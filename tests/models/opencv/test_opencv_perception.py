@@ -162,7 +162,7 @@ def _iou(a, b):
 
 
 # Committed baseline: these items reach IoU >= 0.7 at the last frame (perception_probe.md).
-BASELINE = ["27", "39"]
+BASELINE = ["45", "54"]
 
 
 @pytest.mark.skipif(not (REAL / "items.json").is_file(), reason="real clips not present")
