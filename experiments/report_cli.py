@@ -179,7 +179,7 @@ def build_run_report(run_dir: str | os.PathLike[str], *, overlay: bool = True,
 
         write_rrd(rerun, timelines[0], video, explain=explains[0])
     sections = []
-    for i, (q, tl, ex) in enumerate(zip(run["queries"], timelines, explains)):
+    for q, tl, ex in zip(run["queries"], timelines, explains, strict=True):
         verdict, ok = _verdict(q.get("truth"))
         plots: dict[str, bytes] = {}
         plots["the answer at the last frame (overlay's final frame)"] = _final_frame_png(

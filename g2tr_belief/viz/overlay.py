@@ -166,7 +166,7 @@ class OverlayRenderer:
         out = np.full((H, W, 3), 24, dtype=np.uint8)
         if image is not None:
             if image.shape[:2] != (self.vh, self.vw):
-                image = cv2.resize(image, (self.vw, self.vh))
+                image = np.asarray(cv2.resize(image, (self.vw, self.vh)), dtype=np.uint8)
             out[:self.vh, :self.vw] = image
         else:
             out[:self.vh, :self.vw] = 110
@@ -186,7 +186,7 @@ class OverlayRenderer:
         s = self.style
         hidden = set(st.holders)
         for k, box in st.tracks.items():
-            if k in hidden:
+            if k in hidden or k not in st.current:
                 continue
             col = track_color(k)
             x1, y1, x2, y2 = (int(round(v)) for v in box)
@@ -220,7 +220,7 @@ class OverlayRenderer:
                           s.font_scale, (255, 255, 255), bg=(60, 60, 60))
                     continue
                 hbox = st.tracks.get(int(c))
-                if hbox is None:
+                if hbox is None or int(c) not in st.current:
                     continue
                 n = stack.get(int(c), 0)
                 stack[int(c)] = n + 1
@@ -401,7 +401,7 @@ class OverlayRenderer:
                 img = None
                 if cap is not None:
                     ok, got = cap.read()
-                    img = got if ok else last_img
+                    img = np.asarray(got, dtype=np.uint8) if ok else last_img
                 last_img = img
                 yield self.frame(f, img, final=False)
         finally:
@@ -453,10 +453,10 @@ def write_overlay(path: str | os.PathLike[str], timelines: Sequence[Timeline],
                  for i, t in enumerate(timelines)]
     W, H = renderers[0].size
     outs = [(Path(path), "mp4v")] + ([] if webm is None else [(Path(webm), "VP80")])
-    writers = []
+    writers: list[cv2.VideoWriter] = []
     for p, cc in outs:
         p.parent.mkdir(parents=True, exist_ok=True)
-        w = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*cc), float(first.fps), (W, H))
+        w = cv2.VideoWriter(str(p), cv2.VideoWriter.fourcc(*cc), float(first.fps), (W, H))
         if not w.isOpened():
             for x in writers:
                 x.release()

@@ -3,8 +3,8 @@
 A run page holds the overlay video (a relative link, or a data URI when it is small), and per
 query the answer and its ``p``, the ``explain()`` text and the plots, embedded as base64 PNG data
 URIs; the page needs no other file but the video and no network. The index page is a results
-table that sorts on a click on any column header (numbers as numbers), failures marked and
-listed first with links to their run pages.
+table that sorts on a click on any column header (numbers as numbers; ``index.html#sort=p:desc``
+opens it sorted), failures marked and listed first with links to their run pages.
 """
 
 from __future__ import annotations
@@ -63,6 +63,10 @@ document.querySelectorAll('table.sortable').forEach(function(t){
       rows.forEach(function(r){body.appendChild(r);});
     });
   });
+  // a link like index.html#sort=p:desc opens the table sorted
+  var m=/sort=([^:&]+)(?::(asc|desc))?/.exec(decodeURIComponent(location.hash));
+  if(m){t.querySelectorAll('th').forEach(function(th){
+    if(th.textContent===m[1]){th.click();if(m[2]==='desc'){th.click();}}});}
 });
 """
 
@@ -105,8 +109,8 @@ def _answer_line(a: Mapping[str, object]) -> str:
     cands = a.get("candidates") or []
     top = cands[0] if isinstance(cands, list) and cands else None
     box = a.get("box")
-    box_s = "no box (the object left the view)" if box is None else \
-        "[" + ", ".join(f"{float(v):.0f}" for v in box) + "]"  # type: ignore[union-attr]
+    box_s = "no box (the object left the view)" if not isinstance(box, (list, tuple)) else \
+        "[" + ", ".join(f"{float(v):.0f}" for v in box) + "]"
     who = ""
     if isinstance(top, Mapping):
         who = f"{top.get('id')}"

@@ -91,7 +91,7 @@ def write_rrd(path: str | os.PathLike[str], timeline: Timeline,
             st = tl.state_at(f)
             if st is None or st.frame != f:
                 continue
-            shown = [k for k in st.tracks if k not in st.holders]
+            shown = [k for k in st.tracks if k not in st.holders and k in st.current]
             if shown:
                 rec.log("video/tracks", rr.Boxes2D(
                     array=np.array([st.tracks[k] for k in shown]),
@@ -101,9 +101,9 @@ def write_rrd(path: str | os.PathLike[str], timeline: Timeline,
             else:
                 rec.log("video/tracks", rr.Clear(recursive=False))
             pts, labels, cols, strips = [], [], [], []
-            for j, hb in st.holders.items():
+            for j in st.holders:
                 for c, q in st.carriers(j).items():
-                    if c == GONE or q < 0.05 or c not in st.tracks:
+                    if c == GONE or q < 0.05 or c not in st.current:
                         continue
                     b = st.tracks[int(c)]
                     centre = [(b[0] + b[2]) / 2, (b[1] + b[3]) / 2]
@@ -117,7 +117,7 @@ def write_rrd(path: str | os.PathLike[str], timeline: Timeline,
             else:
                 rec.log("video/hidden", rr.Clear(recursive=False))
                 rec.log("video/containment", rr.Clear(recursive=False))
-        for f, post in zip(tl.checkpoints, tl.prefix):
+        for f, post in zip(tl.checkpoints, tl.prefix, strict=True):
             rec.set_time("frame", sequence=int(f))
             rec.set_time("time", duration=int(f) / tl.fps)
             for k, p in post.target_p.items():

@@ -25,7 +25,7 @@ from ..belief import Belief, BeliefParams
 from ..containment import HolderBelief, carrier_distribution
 from ..history import TrackView
 from ..likelihoods import Cards
-from ..observations import EventTime, ObservationLog, Observation, Track
+from ..observations import EventTime, Observation, ObservationLog, Track
 from ..posterior import Posterior
 from ..query import Query, parse_instruction
 
@@ -39,8 +39,10 @@ class FrameState:
     Attributes
     ----------
     frame : the frame (index into the video).
-    tracks : track id -> the box (4,) px the belief held for it then.
+    tracks : track id -> the box (4,) px the belief held for it then (for a track the belief no
+        longer steps, its last box).
     seen : track id -> whether a detection was assigned to it at this frame.
+    current : ids of the tracks the belief stepped at this frame.
     holders : track id -> holder belief, for the tracks not seen at this frame.
     """
 
@@ -48,6 +50,7 @@ class FrameState:
     tracks: Mapping[int, NDArray[np.float64]]
     seen: Mapping[int, bool]
     holders: Mapping[int, HolderBelief]
+    current: frozenset[int] = frozenset()
 
     def carriers(self, track: int) -> dict[int | str, float]:
         """Carrier distribution of ``track`` at this frame (itself when it is seen)."""
@@ -187,9 +190,10 @@ def replay(log: ObservationLog, query: Query | str, *, cards: Cards | None = Non
             hold = b.holders(tv)
             states.append(FrameState(
                 frame=f,
-                tracks={t.id: np.array(t.boxes[-1]) for t in tv if int(t.frames[-1]) == f},
+                tracks={t.id: np.array(t.boxes[-1]) for t in tv},
                 seen={t.id: bool(t.seen[-1]) and int(t.frames[-1]) == f for t in tv},
-                holders=hold))
+                holders=hold,
+                current=frozenset(t.id for t in tv if int(t.frames[-1]) == f)))
             last = f
         if progress is not None:
             progress(f + 1, n)
