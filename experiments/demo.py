@@ -134,3 +134,99 @@ def run_demo(out_dir: Path, *, seed: int = 0, quiet: bool = False, overlay: bool
     print(f"\n{right}/{len(queries)} right. Wrote {d / 'overlay.mp4'} (and overlay.webm for "
           f"browsers) and {report} in {time.perf_counter() - t0:.1f} s.", file=w)
     return 0
+
+
+def shell_game_frames(out_dir: Path, *, source: str = "simulated", seed: int = 0,
+                      frames: tuple[int, ...] = (15, 30, 48, 66, 84, 100, 119),
+                      work: Path | None = None, full: bool = True) -> list[Path]:
+    """Overlay frames of the library's shell game ("Give me the ball") observed by ``source``
+    as PNG: each frame full size (``shell_game_<source>_FFF.png``, when ``full``) and a contact
+    sheet of them at half size (``shell_game_<source>_sheet.png``). Returns the paths written.
+
+    The ball's badge should ride on the cup that covers it through the three swaps.
+    """
+    import cv2
+    import numpy as np
+
+    from g2tr_belief.viz.overlay import OverlayRenderer
+    from g2tr_belief.viz.timeline import replay
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    wd = Path(work) if work is not None else out / ".shell-game"
+    scenes.render(scenes.library_path("shell-game"), wd)
+    log_path = models.observe(wd, source, 0, np.random.default_rng(seed))
+    log = read_log(log_path)
+    video = wd / "video.mp4"
+    tl = replay(log, "Give me the ball", video_path=video)
+    r = OverlayRenderer(tl)
+    cap = cv2.VideoCapture(str(video))
+    want = set(frames)
+    shots: list[np.ndarray] = []
+    paths: list[Path] = []
+    last = None
+    for f in range(tl.n_frames):
+        ok, img = cap.read()
+        last = img if ok else last
+        if f in want:
+            im = r.frame(f, last, final=(f == tl.n_frames - 1))
+            if full:
+                p = out / f"shell_game_{source}_{f:03d}.png"
+                cv2.imwrite(str(p), im)
+                paths.append(p)
+            shots.append(cv2.resize(im, (im.shape[1] // 2, im.shape[0] // 2),
+                                    interpolation=cv2.INTER_AREA))
+    cap.release()
+    if len(shots) % 2:
+        shots.append(np.zeros_like(shots[0]))
+    sheet = np.vstack([np.hstack(shots[i:i + 2]) for i in range(0, len(shots), 2)])
+    p = out / f"shell_game_{source}_sheet.png"
+    cv2.imwrite(str(p), sheet)
+    return [*paths, p]
+
+
+def report_screenshot(report: Path, png: Path, width: int = 1200, height: int = 2000) -> Path:
+    """A headless-Chromium screenshot of ``report`` (Debian's ``chromium``)."""
+    import shutil
+    import subprocess
+    import tempfile
+
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        raise OSError("chromium is not installed (make setup installs it)")
+    with tempfile.TemporaryDirectory() as prof:
+        subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu",
+                        "--disable-background-networking", "--disable-quic", "--no-first-run",
+                        "--disable-component-update", "--disable-sync",
+                        f"--user-data-dir={prof}", "--hide-scrollbars",
+                        "--virtual-time-budget=4000", f"--window-size={width},{height}",
+                        f"--screenshot={png}", Path(report).resolve().as_uri()],
+                       check=True, capture_output=True, timeout=120)
+    return png
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m experiments.demo [--out DIR] [--figures DIR]``: the demo, and with
+    ``--figures`` the committed pictures (shell-game overlay frames, a screenshot of the demo's
+    report)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m experiments.demo")
+    ap.add_argument("--out", default="out/demo")
+    ap.add_argument("--figures", help="write the shell-game frames and the report screenshot")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    rc = run_demo(Path(a.out), seed=a.seed, quiet=a.quiet)
+    if a.figures:
+        fig = Path(a.figures)
+        for src, full in (("oracle", True), ("simulated", False)):
+            for p in shell_game_frames(fig, source=src, seed=a.seed, full=full,
+                                       work=Path(a.out) / f"shell-game-{src}"):
+                print(p)
+        print(report_screenshot(Path(a.out) / "report.html", fig / "demo_report_screenshot.png"))
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())
