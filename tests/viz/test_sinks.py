@@ -25,3 +25,13 @@ def test_rerun_recording(tiny, tiny_timeline, tmp_path) -> None:  # type: ignore
     data = p.read_bytes()
     assert data[:4] == b"RRF2"
     assert len(data) > 10_000  # 40 JPEG frames and the boxes
+
+
+def test_write_sinks_overlay_only(tiny, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from g2tr_belief.viz import write_sinks
+
+    log, _, video = tiny
+    assert write_sinks(log, "Give me the ball") == []
+    paths = write_sinks(log, "Give me the ball", overlay=tmp_path / "o.mp4", video_path=video,
+                        quiet=True)
+    assert paths == [tmp_path / "o.mp4"] and paths[0].stat().st_size > 0
