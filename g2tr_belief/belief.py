@@ -181,7 +181,8 @@ class Belief:
         boxes: list[NDArray[np.float64]] = []
         scores: list[float] = []
         labels: list[str] = []
-        colors: list[str | None] = []
+        colors: list[str | tuple[str, ...] | None] = []
+        apps: list[list[float] | None] = []
         runs: list[int] = []
         dense = False
         for r in recs:
@@ -195,13 +196,20 @@ class Belief:
                 self._hand_boxes(frame, det)
                 continue
             ext_col = det.extra.get("colors")
+            ext_app = det.extra.get("appearance")
             for i in range(len(det.boxes)):
                 cls_word, col = _split_label(det.labels[i])
                 if cls_word in HAND_LABELS:
                     self._hands.setdefault(frame, []).append([float(x) for x in det.boxes[i]])
                     continue
-                if isinstance(ext_col, list) and i < len(ext_col) and isinstance(ext_col[i], str):
-                    col = ext_col[i]
+                if isinstance(ext_col, list) and i < len(ext_col):
+                    c = ext_col[i]
+                    col = c if isinstance(c, str) or c is None else \
+                        tuple(x for x in c if isinstance(x, str)) or None
+                vec = None
+                if isinstance(ext_app, list) and i < len(ext_app) and isinstance(ext_app[i], list):
+                    vec = ext_app[i]
+                apps.append(vec)
                 boxes.append(det.boxes[i])
                 scores.append(float(det.scores[i]))
                 labels.append(cls_word)
@@ -223,6 +231,7 @@ class Belief:
                           if r.track.scores is not None else 0.9)
             labels.append("")
             colors.append(None)
+            apps.append(None)
             runs.append(r.run_id)
         if not dense and (has_dense_source or not boxes):
             # A frame only a single-object run looked at says nothing of the other objects;
@@ -234,14 +243,20 @@ class Belief:
             img = self._reader.frame(frame)
             if img is not None:
                 app = hs_histograms(img, B)
+        elif apps and all(a is not None for a in apps) and len({len(a) for a in apps}) == 1:  # type: ignore[arg-type]
+            app = np.array(apps, dtype=np.float64)  # the detector's own appearance vectors
         res = self.tracker.step(frame, B, np.array(scores, dtype=np.float64),
                                 labels=[lb or "object" for lb in labels], appearance=app,
                                 run_ids=np.array(runs, dtype=np.int64))
         self._dense_frames.append(frame)
         for i, tid in enumerate(res.det_track):
-            if tid >= 0 and colors[i] is not None:
-                c = self._colors[int(tid)]
-                c[colors[i]] = c.get(colors[i], 0.0) + 1.0  # type: ignore[index]
+            col = colors[i]
+            if tid < 0 or col is None:
+                continue
+            c = self._colors[int(tid)]
+            names = (col,) if isinstance(col, str) else col
+            for rank, name in enumerate(names):  # a second colour word counts half
+                c[name] = c.get(name, 0.0) + (1.0 if rank == 0 else 0.5)
 
     def _hand_boxes(self, frame: int, det: Detections) -> None:
         for i, lab in enumerate(det.labels):

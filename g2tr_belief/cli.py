@@ -77,8 +77,9 @@ def _cmd_ground(a: argparse.Namespace) -> int:
     if a.explain and a.method == "belief":
         from .belief import Belief
 
-        print(Belief.from_log(log, cards).explain(query), file=sys.stderr)
+        print(Belief.from_log(log, cards, video_path=a.video).explain(query), file=sys.stderr)
     _emit(out, a.json)
+    _sinks(a, log, query, a.video, cards)
     return 0
 
 
@@ -122,13 +123,18 @@ def _cmd_run(a: argparse.Namespace) -> int:
     if target.suffix.lower() in (".mp4", ".avi", ".mov", ".mkv"):
         if not a.instruction:
             raise InputError("a video needs --instruction TEXT")
-        import models  # type: ignore[import-not-found]
+        if (a.models or "opencv") != "opencv":
+            raise InputError("a recorded video can only be observed with --models opencv")
+        from models.opencv import observe_video  # type: ignore[import-not-found]
 
-        log = models.observe_video(str(target), a.models or "opencv",
-                                   np.random.default_rng(a.seed))
+        from .observations import ObservationLog
+
+        video, recs = observe_video(str(target), np.random.default_rng(a.seed))
+        log = ObservationLog(video=video, records=tuple(recs), path=str(target))
         query = _parse_query(a.instruction, a.parser)
-        out = _method(a.method)(log, query, video_path=str(target))
+        out = _method(a.method)(log, query, video_path=None)
         _emit(out, a.json)
+        _sinks(a, log, query, str(target))
         return 0
     import scenes  # type: ignore[import-not-found]
     import models  # type: ignore[import-not-found]
@@ -145,15 +151,34 @@ def _cmd_run(a: argparse.Namespace) -> int:
                               np.random.default_rng(a.seed))
     log = read_log(obs_path)
     text = a.instruction or script.queries[qi].instruction
-    out = _method(a.method)(log, _parse_query(text, a.parser), video_path=str(out_dir / "video.mp4"))
+    query = _parse_query(text, a.parser)
+    out = _method(a.method)(log, query, video_path=str(out_dir / "video.mp4"))
     _emit(out, a.json)
+    _sinks(a, log, query, str(out_dir / "video.mp4"))
     return 0
 
 
 def _cmd_demo(a: argparse.Namespace) -> int:
-    from .demo import run_demo  # type: ignore[import-not-found]
+    from experiments.demo import run_demo  # type: ignore[import-not-found]
 
-    return run_demo(Path(a.out))  # type: ignore[no-any-return]
+    return run_demo(Path(a.out), quiet=a.quiet)  # type: ignore[no-any-return]
+
+
+def _cmd_report(a: argparse.Namespace) -> int:
+    from experiments.report_cli import report_main  # type: ignore[import-not-found]
+
+    return report_main(a.run_dir, quiet=a.quiet, overlays=a.overlays)  # type: ignore[no-any-return]
+
+
+def _sinks(a: argparse.Namespace, log: Any, query: Any, video_path: str | None,
+           cards: Any = None) -> None:
+    if getattr(a, "overlay", None) is None and getattr(a, "rerun", None) is None:
+        return
+    from .viz import write_sinks
+
+    for p in write_sinks(log, query, overlay=a.overlay, rerun=a.rerun, video_path=video_path,
+                         cards=cards, quiet=a.quiet):
+        print(f"g2tr: wrote {p}", file=sys.stderr)
 
 
 def _cmd_bench(a: argparse.Namespace) -> int:
@@ -172,6 +197,12 @@ def _cmd_experiment(a: argparse.Namespace) -> int:
     return 0
 
 
+def _sink_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--overlay", help="write an overlay video of the belief (.mp4)")
+    p.add_argument("--rerun", help="write a Rerun recording (.rrd; needs rerun-sdk)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="g2tr", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -186,6 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--lenient", action="store_true", help="skip bad records, report them")
     g.add_argument("--explain", action="store_true", help="print the explanation on stderr")
     g.add_argument("--json", action="store_true")
+    _sink_args(g)
     g.set_defaults(fn=_cmd_ground)
 
     r = sub.add_parser("render", help="render a scene script to a scene folder")
@@ -210,11 +242,19 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("--seed", type=int, default=0)
     u.add_argument("--out", help="scene folder to render into")
     u.add_argument("--json", action="store_true")
+    _sink_args(u)
     u.set_defaults(fn=_cmd_run)
 
     d = sub.add_parser("demo", help="the built-in demo scene end to end")
     d.add_argument("--out", default="out/demo")
+    d.add_argument("--quiet", action="store_true", help="no progress bars")
     d.set_defaults(fn=_cmd_demo)
+
+    rp = sub.add_parser("report", help="HTML report of a run folder, or an index of runs")
+    rp.add_argument("run_dir")
+    rp.add_argument("--overlays", choices=("all", "failures", "none"), default="failures")
+    rp.add_argument("--quiet", action="store_true")
+    rp.set_defaults(fn=_cmd_report)
 
     b = sub.add_parser("bench", help="engine speed on a synthetic stream")
     b.add_argument("--objects", type=int, default=10)

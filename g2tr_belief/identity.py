@@ -33,6 +33,10 @@ SYNONYMS: Mapping[str, frozenset[str]] = {
 }
 
 
+#: Likelihood of the query's class word for a track surely of another class.
+CLASS_WORD_FLOOR = 1e-3
+
+
 def class_match(word: str) -> frozenset[str]:
     w = word.lower().strip()
     for k, syn in SYNONYMS.items():
@@ -66,8 +70,11 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
     if query.object_class:
         ps = [_class_p(tv, query.object_class) for tv in tracks]
         if any(p is not None for p in ps):
+            # The user's own word is the strongest class evidence there is: it is what they
+            # want, wrong only when the parser is; a VLM's class answer (accuracy ~0.85 over
+            # 15 words, a likelihood ratio of ~80) must not outvote it.
             out[f"class word '{query.object_class}'"] = np.log(
-                np.array([0.05 if p is None else max(p, 0.02) for p in ps]))
+                np.array([0.05 if p is None else max(p, CLASS_WORD_FLOOR) for p in ps]))
     colours = [a for a in query.attributes if a not in ("left", "right", "top", "bottom",
                                                          "dirty", "big", "small", "large")]
     for c in colours:
