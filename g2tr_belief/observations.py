@@ -7,6 +7,16 @@ are kept in ``extra`` and written back, so a log written by another tool round-t
 The reader validates every line and raises :class:`LogError`, which names the file, the line, the
 field and what was expected. With ``lenient=True`` bad lines are skipped and returned in
 ``ObservationLog.dropped`` instead.
+
+Order and duplicates. Observations may come in any order (CONTRACT.md §3), so a frame that comes
+before an earlier one is not an error. What the reader refuses as *duplicated* instead:
+
+- a line that decodes to the same record as an earlier line (a writer that repeated a line);
+- a second ``detections`` record without a ``phrase`` of one ``source`` for one ``frame`` (a
+  detector reports each frame once; a repeated or re-sent frame would double its boxes). Phrase
+  detections may repeat: a grounder asked twice about one frame answers twice.
+
+The ``video`` line may carry ``"format": "g2tr-log/1"``; a later version is refused.
 """
 
 from __future__ import annotations
@@ -81,6 +91,30 @@ def _readonly(a: FloatArray) -> FloatArray:
 # Field validators: each raises LogError(field=...) and returns a clean Python/numpy value.
 # --------------------------------------------------------------------------------------------
 
+_MAX_INT = 2**53  # integers past this lose precision as floats
+LOG_FORMAT = "g2tr-log/1"
+_LOG_VERSION = 1
+
+
+def _nonfinite_path(v: Any, path: str, depth: int = 0) -> str | None:
+    """The JSON path of the first NaN or infinite number inside ``v``, or None."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return path
+    if depth > 64:
+        return None
+    if isinstance(v, dict):
+        for k, x in v.items():
+            found = _nonfinite_path(x, f"{path}.{k}", depth + 1)
+            if found:
+                return found
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            found = _nonfinite_path(x, f"{path}[{i}]", depth + 1)
+            if found:
+                return found
+    return None
+
+
 def _get(d: Mapping[str, Any], key: str) -> Any:
     if key not in d:
         raise LogError("missing required key", field=key)
@@ -91,6 +125,9 @@ def _number(v: Any, key: str, *, integer: bool = False, minimum: float | None = 
             strictly_positive: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise LogError(f"expected a number, got {type(v).__name__}", field=key)
+    if isinstance(v, int) and abs(v) > _MAX_INT:  # would overflow a float / an int64
+        raise LogError(f"expected a number of magnitude at most {_MAX_INT}, got "
+                       f"{len(str(abs(v)))} digits", field=key)
     if integer and not (isinstance(v, int) or (isinstance(v, float) and v.is_integer())):
         raise LogError(f"expected an integer, got {v!r}", field=key)
     if not math.isfinite(v):
@@ -513,10 +550,31 @@ def record_from_dict(d: Any, video: VideoInfo | None = None) -> _Record:
         "latency_s": _opt(d, "latency_s", lambda v, k: _number(v, k, minimum=0.0)),
         "extra": {k: v for k, v in d.items() if k not in _COMMON and k not in cls._keys},
     }
+    for k, v in common["extra"].items():
+        bad = _nonfinite_path(v, k)
+        if bad:
+            raise LogError("expected finite numbers (NaN and Infinity are not JSON)", field=bad)
+    if kind == "video":
+        _check_format(d.get("format"))
     rec = cls._from(d, common)  # type: ignore[attr-defined]
     if video is not None:
         _check_frames(rec, video)
     return rec
+
+
+def _check_format(fmt: Any) -> None:
+    if fmt is None:
+        return
+    if not isinstance(fmt, str):
+        raise LogError(f"expected a string like {LOG_FORMAT!r}", field="format")
+    name, _, version = fmt.partition("/")
+    if name != "g2tr-log" or not version.isdigit():
+        raise LogError(f"expected {LOG_FORMAT!r}, got {fmt!r}", field="format")
+    if int(version) > _LOG_VERSION:
+        raise LogError(f"version {version} is newer than this reader ({LOG_FORMAT})",
+                       field="format")
+    if int(version) != _LOG_VERSION:
+        raise LogError(f"expected {LOG_FORMAT!r}, got {fmt!r}", field="format")
 
 
 def _check_frames(rec: _Record, video: VideoInfo) -> None:
@@ -567,6 +625,8 @@ def parse_log_lines(lines: Iterable[bytes | str], *, file: str | None = None,
     records: list[Observation] = []
     dropped: list[LogError] = []
     saw_any = False
+    seen_lines: dict[str, int] = {}  # canonical JSON of a record -> its line
+    dense_frames: dict[tuple[str, int], int] = {}  # (source, frame) -> line
     for lineno, raw in enumerate(lines, start=1):
         try:
             if isinstance(raw, bytes):
@@ -586,6 +646,10 @@ def parse_log_lines(lines: Iterable[bytes | str], *, file: str | None = None,
             except json.JSONDecodeError as e:
                 raise LogError(f"not valid JSON ({e.msg} at column {e.colno}); truncated line?") \
                     from None
+            except RecursionError:
+                raise LogError("not valid JSON: nested too deeply") from None
+            except ValueError as e:  # e.g. an integer literal of more than 4300 digits
+                raise LogError(f"not valid JSON ({e})") from None
             rec = record_from_dict(d, video)
             if isinstance(rec, VideoInfo):
                 if video is not None:
@@ -596,6 +660,7 @@ def parse_log_lines(lines: Iterable[bytes | str], *, file: str | None = None,
                 continue
             if video is None:
                 raise LogError("the first line must be a 'video' line", field="kind")
+            _check_duplicate(rec, lineno, seen_lines, dense_frames)
             records.append(rec)  # type: ignore[arg-type]
         except LogError as e:
             err = e.located(file=file, line=lineno)
@@ -607,6 +672,21 @@ def parse_log_lines(lines: Iterable[bytes | str], *, file: str | None = None,
     if video is None:
         raise LogError("no 'video' line", file=file)
     return ObservationLog(video=video, records=tuple(records), path=file, dropped=tuple(dropped))
+
+
+def _check_duplicate(rec: _Record, lineno: int, seen_lines: dict[str, int],
+                     dense_frames: dict[tuple[str, int], int]) -> None:
+    """Refuse a repeated record or a repeated detector frame (see the module docstring)."""
+    key = json.dumps(rec.to_dict(), sort_keys=True)
+    if key in seen_lines:
+        raise LogError(f"duplicate of line {seen_lines[key]}", field="kind")
+    if isinstance(rec, Detections) and rec.phrase is None:
+        fk = (rec.source, rec.frame)
+        if fk in dense_frames:
+            raise LogError(f"frame {rec.frame} of source {rec.source!r} already reported at line "
+                           f"{dense_frames[fk]} (duplicated frame)", field="frame")
+        dense_frames[fk] = lineno
+    seen_lines[key] = lineno
 
 
 def read_log(path: str | os.PathLike[str], *, lenient: bool = False) -> ObservationLog:
