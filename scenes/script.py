@@ -227,15 +227,42 @@ def load_script(source: str | Path | Mapping[str, Any]) -> Script:
     else:
         fname = str(source)
         try:
-            text = Path(source).read_text(encoding="utf-8")
+            raw = Path(source).read_bytes()
         except OSError as e:
             raise ScriptError(f"cannot read: {e.strerror or e}", file=fname) from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise ScriptError(f"not UTF-8 text (byte {e.start})", file=fname) from None
+        if not text.strip():
+            raise ScriptError("empty file: expected a scene script (a JSON object)", file=fname)
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
             raise ScriptError(f"not JSON: {e.msg} at line {e.lineno} column {e.colno}",
                               file=fname) from None
+        except RecursionError:
+            raise ScriptError("not JSON: nested too deeply", file=fname) from None
+        except ValueError as e:  # e.g. an integer literal of more than 4300 digits
+            raise ScriptError(f"not JSON: {e}", file=fname) from None
     return _validate(data, fname)
+
+
+def _bad_number(v: Any, path: str, depth: int = 0) -> tuple[str, str] | None:
+    """The JSON path and the problem of the first NaN, infinite or oversized number in ``v``."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return path, f"expected a finite number, got {v!r}"
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 2**53:
+        return path, f"number too large ({len(str(abs(v)))} digits)"
+    if depth > 32:
+        return path, "nested too deeply"
+    items = v.items() if isinstance(v, dict) else enumerate(v) if isinstance(v, list) else ()
+    for k, x in items:
+        found = _bad_number(x, f"{path}[{k}]" if isinstance(k, int) else
+                            (f"{path}.{k}" if path != "$" else str(k)), depth + 1)
+        if found:
+            return found
+    return None
 
 
 def _validate(data: Any, fname: str) -> Script:
@@ -244,6 +271,10 @@ def _validate(data: Any, fname: str) -> Script:
 
     if not isinstance(data, dict):
         raise err("$", "a scene script is a JSON object")
+    # NaN and Infinity parse in Python but are not JSON, and the schema's number type admits them
+    bad = _bad_number(data, "$")
+    if bad:
+        raise err(*bad)
     # The version first: a newer script may legitimately fail this reader's schema.
     fmt = data.get("format")
     if isinstance(fmt, str):
