@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -42,6 +43,9 @@ __all__ = [
     "choice_loglik",
     "label_loglik",
 ]
+
+
+CARDS_FORMAT = "g2tr-cards/1"  # optional "format" key of a card file
 
 
 class CardError(ValueError):
@@ -131,7 +135,13 @@ def _build(cls: type, d: Any, base: Any, file: str | None, path: str) -> Any:
         if (k.startswith("p_") or k.endswith("accuracy") or k == "outlier_p") and v > 1:
             raise CardError(f"expected a probability in [0, 1], got {v!r}", file=file,
                             path=f"{path}.{k}")
-        kw[k] = int(v) if names[k].type in ("int", int) else float(v)
+        if names[k].type in ("int", int):
+            if float(v) != int(v) or v < 1:
+                raise CardError(f"expected a whole number >= 1, got {v!r}", file=file,
+                                path=f"{path}.{k}")
+            kw[k] = int(v)
+        else:
+            kw[k] = float(v)
     return replace(base, **kw)
 
 
@@ -159,6 +169,15 @@ class Cards:
     def from_dict(cls, d: Any, *, file: str | None = None) -> "Cards":
         if not isinstance(d, Mapping):
             raise CardError("expected a JSON object", file=file)
+        fmt = d.get("format")
+        if fmt is not None:
+            m = re.fullmatch(r"g2tr-cards/([0-9]+)", fmt) if isinstance(fmt, str) else None
+            if m and int(m.group(1)) > 1:
+                raise CardError(f"version {m.group(1)} is newer than this reader "
+                                f"({CARDS_FORMAT})", file=file, path="format")
+            if m is None or int(m.group(1)) != 1:
+                raise CardError(f"expected {CARDS_FORMAT!r}, got {fmt!r}", file=file,
+                                path="format")
         kw: dict[str, Any] = {}
         for k, v in d.items():
             if k in _SECTIONS:
@@ -187,10 +206,16 @@ class Cards:
     def load(cls, path: str | os.PathLike[str]) -> "Cards":
         p = Path(path)
         try:
-            d = json.loads(p.read_text(encoding="utf-8"))
+            text = p.read_text(encoding="utf-8")
         except OSError as e:
             raise CardError(f"cannot read: {e.strerror}", file=str(p)) from None
-        except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        except UnicodeDecodeError as e:
+            raise CardError(f"not UTF-8 text (byte {e.start})", file=str(p)) from None
+        if not text.strip():
+            raise CardError("empty file: expected a JSON object of card sections", file=str(p))
+        try:
+            d = json.loads(text)
+        except (json.JSONDecodeError, RecursionError, ValueError) as e:
             raise CardError(f"not valid JSON: {e}", file=str(p)) from None
         return cls.from_dict(d, file=str(p))
 

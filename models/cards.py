@@ -204,7 +204,12 @@ CARD_FILES = {"event_localizer": "cogvlm2_video.json", "vlm": "gpt4o.json",
 def _card_from_dict(d: Any, file: str, overrides: dict[str, float] | None = None) -> _Card:
     if not isinstance(d, dict):
         raise NoiseCardError("expected a JSON object", file=file, path="$")
-    if d.get("format") != FORMAT:
+    fmt = d.get("format")
+    if isinstance(fmt, str) and fmt.startswith("g2tr-noise-card/") and \
+            fmt.rsplit("/", 1)[1].isdigit() and int(fmt.rsplit("/", 1)[1]) > 1:
+        raise NoiseCardError(f"version {fmt.rsplit('/', 1)[1]} is newer than this reader "
+                             f"({FORMAT})", file=file, path="$.format")
+    if fmt != FORMAT:
         raise NoiseCardError(f"unknown format {d.get('format')!r} (expected {FORMAT!r})",
                              file=file, path="$.format")
     for key in ("model", "role", "source"):
@@ -260,11 +265,19 @@ def load_card(path: str | Path, overrides: dict[str, float] | None = None) -> _C
     """Load and validate one card; ``overrides`` replace parameter values (for calibration)."""
     p = Path(path)
     try:
-        d = json.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise NoiseCardError(f"cannot read: {e.strerror}", file=str(p)) from None
+    except UnicodeDecodeError as e:
+        raise NoiseCardError(f"not UTF-8 text (byte {e.start})", file=str(p)) from None
+    if not text.strip():
+        raise NoiseCardError("empty file: expected a noise card (a JSON object)", file=str(p))
+    try:
+        d = json.loads(text)
     except json.JSONDecodeError as e:
         raise NoiseCardError(f"not valid JSON ({e.msg} at line {e.lineno})", file=str(p)) from None
+    except (RecursionError, ValueError) as e:
+        raise NoiseCardError(f"not valid JSON ({type(e).__name__}: {e})", file=str(p)) from None
     return _card_from_dict(d, str(p), overrides)
 
 
