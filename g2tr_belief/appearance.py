@@ -75,5 +75,32 @@ class FrameReader:
             self._last = img
         return self._last
 
+    def check(self, n_frames: int, size: tuple[int, int] | None = None) -> None:
+        """Refuse a video that does not match its log: fewer than ``n_frames`` frames, the last
+        of them not decodable (a truncated file), or frames of another ``size`` ``(w, h)`` px.
+
+        Raises
+        ------
+        VideoError
+            Naming the file, what the video has and what the log says.
+        """
+        declared = int(self._cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        if 0 < declared < n_frames:
+            raise VideoError(f"{self.path}: has {declared} frames, the observation log says "
+                             f"{n_frames}")
+        if size is not None:
+            w = int(self._cap.get(cv2.CAP_PROP_FRAME_WIDTH))
+            h = int(self._cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+            if w > 0 and h > 0 and (w, h) != tuple(size):
+                raise VideoError(f"{self.path}: frames are {w}x{h} px, the observation log says "
+                                 f"{size[0]}x{size[1]}")
+        self._cap.set(cv2.CAP_PROP_POS_FRAMES, n_frames - 1)
+        ok, _ = self._cap.read()
+        self._cap.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        self._next, self._last = 0, None
+        if not ok:
+            raise VideoError(f"{self.path}: truncated: frame {n_frames - 1} (the log's last) "
+                             f"cannot be decoded")
+
     def close(self) -> None:
         self._cap.release()

@@ -14,7 +14,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 __all__ = ["main", "InputError"]
 
@@ -59,11 +59,42 @@ def ground_belief(log: Any, query: Any, video_path: str | None = None,
     return out
 
 
+#: In lenient mode, at most this many skipped records are named one per line on stderr.
+MAX_SKIPPED_SHOWN = 20
+
+
+def _report_dropped(log: Any, out: dict[str, Any]) -> None:
+    """Add ``dropped_records`` to the answer and name what lenient reading skipped, on stderr."""
+    out.setdefault("dropped_records", len(log.dropped))
+    if not log.dropped:
+        return
+    for e in log.dropped[:MAX_SKIPPED_SHOWN]:
+        print(f"g2tr: skipped: {e}", file=sys.stderr)
+    more = len(log.dropped) - MAX_SKIPPED_SHOWN
+    print(f"g2tr: lenient: dropped {len(log.dropped)} of {len(log.dropped) + len(log.records)} "
+          f"records{f' ({more} more not shown)' if more > 0 else ''}; the answer uses the rest",
+          file=sys.stderr)
+
+
+def _check_video(video: str | None, log: Any) -> None:
+    """Refuse a ``--video`` that is missing, unreadable, truncated or not the log's video."""
+    if video is None:
+        return
+    from .appearance import FrameReader
+
+    reader = FrameReader(video)
+    try:
+        reader.check(log.video.n_frames, log.video.size)
+    finally:
+        reader.close()
+
+
 def _cmd_ground(a: argparse.Namespace) -> int:
     from .likelihoods import Cards
     from .observations import read_log
 
     log = read_log(a.observations, lenient=a.lenient)
+    _check_video(a.video, log)
     cards = Cards.load(a.cards) if a.cards else None
     query = _parse_query(a.instruction, a.parser)
     method = _method(a.method)
@@ -71,9 +102,7 @@ def _cmd_ground(a: argparse.Namespace) -> int:
     if a.method == "belief":
         kwargs["cards"] = cards
     out = method(log, query, **kwargs)
-    if a.lenient and log.dropped:
-        for e in log.dropped:
-            print(f"g2tr: skipped: {e}", file=sys.stderr)
+    _report_dropped(log, out)
     if a.explain and a.method == "belief":
         from .belief import Belief
 
@@ -149,10 +178,11 @@ def _cmd_run(a: argparse.Namespace) -> int:
         raise InputError(f"{target}: --query {qi} out of range ({len(script.queries)} queries)")
     obs_path = models.observe(str(out_dir), a.models or "simulated", qi,
                               np.random.default_rng(a.seed))
-    log = read_log(obs_path)
+    log = read_log(obs_path, lenient=a.lenient)
     text = a.instruction or script.queries[qi].instruction
     query = _parse_query(text, a.parser)
     out = _method(a.method)(log, query, video_path=str(out_dir / "video.mp4"))
+    _report_dropped(log, out)
     _emit(out, a.json)
     _sinks(a, log, query, str(out_dir / "video.mp4"))
     return 0
@@ -203,8 +233,30 @@ def _sink_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a bad argument is one line on stderr (no usage block) and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message.replace(chr(10), ' ')} (see {self.prog} "
+                     f"--help)\n")
+
+
+def _int_at_least(lo: int) -> Callable[[str], int]:
+    def conv(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {lo}, got {v}")
+        return v
+
+    conv.__name__ = f"int>={lo}"
+    return conv
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="g2tr", description=__doc__.splitlines()[0])
+    ap = _Parser(prog="g2tr", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
 
     g = sub.add_parser("ground", help="answer an instruction from an observation log")
@@ -228,19 +280,20 @@ def build_parser() -> argparse.ArgumentParser:
     o = sub.add_parser("observe", help="write an observation log for a rendered scene")
     o.add_argument("scene_dir")
     o.add_argument("--models", choices=("oracle", "simulated", "opencv"), required=True)
-    o.add_argument("--query", type=int, required=True)
-    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--query", type=_int_at_least(0), required=True)
+    o.add_argument("--seed", type=_int_at_least(0), default=0)
     o.set_defaults(fn=_cmd_observe)
 
     u = sub.add_parser("run", help="render, observe and ground in one step")
     u.add_argument("input", help="a scene script (.scene.json) or a video file")
-    u.add_argument("--query", type=int)
+    u.add_argument("--query", type=_int_at_least(0))
     u.add_argument("--instruction")
     u.add_argument("--models", choices=("oracle", "simulated", "opencv"))
     u.add_argument("--method", default="belief")
     u.add_argument("--parser", choices=("rules", "embed"), default="rules")
-    u.add_argument("--seed", type=int, default=0)
+    u.add_argument("--seed", type=_int_at_least(0), default=0)
     u.add_argument("--out", help="scene folder to render into")
+    u.add_argument("--lenient", action="store_true", help="skip bad records, report them")
     u.add_argument("--json", action="store_true")
     _sink_args(u)
     u.set_defaults(fn=_cmd_run)
@@ -257,16 +310,16 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(fn=_cmd_report)
 
     b = sub.add_parser("bench", help="engine speed on a synthetic stream")
-    b.add_argument("--objects", type=int, default=10)
-    b.add_argument("--frames", type=int, default=2000)
-    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--objects", type=_int_at_least(1), default=10)
+    b.add_argument("--frames", type=_int_at_least(1), default=2000)
+    b.add_argument("--seed", type=_int_at_least(0), default=0)
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_cmd_bench)
 
     e = sub.add_parser("experiment", help="studies")
     e.add_argument("name", choices=("table1",))
-    e.add_argument("--pairs", type=int, default=155)
-    e.add_argument("--seeds", type=int, default=1)
+    e.add_argument("--pairs", type=_int_at_least(1), default=155)
+    e.add_argument("--seeds", type=_int_at_least(1), default=1)
     e.add_argument("--scheduler")
     e.add_argument("--json", action="store_true")
     e.set_defaults(fn=_cmd_experiment)
