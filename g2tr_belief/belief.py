@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import tempfile
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -420,27 +421,71 @@ class Belief:
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write a JSON checkpoint atomically (temporary file, then rename)."""
+        """Write a JSON checkpoint atomically.
+
+        The state goes to a temporary file beside ``path`` (unique per writer), is flushed to
+        disk, and is renamed over ``path``: a reader, or a run killed at any moment, sees either
+        the previous checkpoint or the new one, never a partial file.
+        """
         p = Path(path)
-        tmp = p.with_name(p.name + ".tmp")
-        tmp.write_text(json.dumps(self.state(), allow_nan=True), encoding="utf-8")
-        os.replace(tmp, p)
+        text = json.dumps(self.state(), allow_nan=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, p)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        try:  # make the rename itself durable
+            dfd = os.open(p.parent or ".", os.O_RDONLY)
+        except OSError:
+            return
+        try:
+            os.fsync(dfd)
+        except OSError:
+            pass
+        finally:
+            os.close(dfd)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "Belief":
+        """Restore a belief from :meth:`save`'s file (plain JSON: nothing in it is executed).
+
+        Raises
+        ------
+        CheckpointError
+            The file is missing, not JSON, of another or newer format, or misses a field.
+        """
         p = Path(path)
         try:
             d = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
             raise CheckpointError(f"{p}: cannot read checkpoint: {e}") from None
-        if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
+        fmt = d.get("format") if isinstance(d, dict) else None
+        name, _, version = fmt.partition("/") if isinstance(fmt, str) else ("", "", "")
+        if name == CHECKPOINT_FORMAT.split("/")[0] and version.isdigit() and int(version) > 1:
+            raise CheckpointError(f"{p}: field 'format': version {version} is newer than this "
+                                  f"reader ({CHECKPOINT_FORMAT})")
+        if fmt != CHECKPOINT_FORMAT:
             raise CheckpointError(f"{p}: not a {CHECKPOINT_FORMAT} checkpoint")
-        return cls.from_state(d)
+        try:
+            return cls.from_state(d)
+        except CheckpointError as e:
+            raise CheckpointError(f"{p}: {e}") from None
+        except KeyError as e:
+            raise CheckpointError(f"{p}: field {e}: missing") from None
+        except (TypeError, ValueError, AttributeError, IndexError) as e:
+            msg = str(e).replace(chr(10), " ")
+            raise CheckpointError(f"{p}: damaged checkpoint: {type(e).__name__}: {msg}") from None
 
     @classmethod
     def from_state(cls, d: Mapping[str, Any]) -> "Belief":
         video = record_from_dict(d["video"])
-        assert isinstance(video, VideoInfo)
+        if not isinstance(video, VideoInfo):
+            raise CheckpointError("field 'video': expected a 'video' record")
         params = _params_from_dict(d["params"])
         b = cls(video, Cards.from_dict(d["cards"]), params, d.get("video_path"))
         b.tracker = MultiObjectTracker.from_state(_unjson(d["tracker"]))
@@ -452,7 +497,8 @@ class Belief:
         b._colors = defaultdict(dict, {int(k): dict(v) for k, v in d["colors"].items()})
         for x in d["runs"]:
             run = record_from_dict(x)
-            assert isinstance(run, Track)
+            if not isinstance(run, Track):
+                raise CheckpointError("field 'runs': expected 'track' records")
             run_id = len(b._runs)
             b._runs.append(run)
             for i in np.flatnonzero(run.visible):
