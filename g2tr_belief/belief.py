@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .appearance import FrameReader, hs_histograms
+from .arrival import Arrival, ArrivalParams, arrivals, part_of
 from .containment import ContainmentParams, HolderBelief, containment_graph, infer_holders
 from .event_time import time_loglik
 from .history import TrackView
@@ -79,6 +80,7 @@ class BeliefParams:
     # for clutter that hit a dormant track rather than the object coming back
     isolated_gap: int = 5
     stitching: StitchParams = field(default_factory=StitchParams)
+    arrival: ArrivalParams = field(default_factory=ArrivalParams)
 
 
 def _split_label(label: str) -> tuple[str, str | None]:
@@ -123,6 +125,8 @@ class Belief:
         self._hands: dict[int, list[list[float]]] = {}
         self._colors: dict[int, dict[str, float]] = defaultdict(dict)
         self._n_records = 0
+        self._saw_hand_detector = False
+        self._frame_boxes: dict[int, NDArray[np.float64]] = {}
 
     # ------------------------------------------------------------------ input
     @classmethod
@@ -190,6 +194,8 @@ class Belief:
             if isinstance(r, _RunBox):
                 continue
             det: Detections = r
+            if "hand" in det.source.lower():
+                self._saw_hand_detector = True
             if det.phrase is None:
                 dense = True
             elif has_dense_source:
@@ -250,6 +256,7 @@ class Belief:
                                 labels=[lb or "object" for lb in labels], appearance=app,
                                 run_ids=np.array(runs, dtype=np.int64))
         self._dense_frames.append(frame)
+        self._frame_boxes[frame] = B.copy()
         for i, tid in enumerate(res.det_track):
             col = colors[i]
             if tid < 0 or col is None:
@@ -258,6 +265,10 @@ class Belief:
             names = (col,) if isinstance(col, str) else col
             for rank, name in enumerate(names):  # a second colour word counts half
                 c[name] = c.get(name, 0.0) + (1.0 if rank == 0 else 0.5)
+
+    @property
+    def _hand_source(self) -> bool:
+        return bool(self._hands) or self._saw_hand_detector
 
     def _hand_boxes(self, frame: int, det: Detections) -> None:
         for i, lab in enumerate(det.labels):
@@ -326,8 +337,24 @@ class Belief:
         return containment_graph(self.holders())
 
     def segments(self) -> list[Segment]:
-        return extract_segments(self.track_views(), self.video.n_frames, self.video.fps,
-                                self.params.segments)
+        tracks = self.track_views()
+        return extract_segments(tracks, self.video.n_frames, self.video.fps,
+                                self.params.segments, hands=self._hand_map(),
+                                arrivals=self.arrivals(tracks))
+
+    def arrivals(self, tracks: Sequence[TrackView] | None = None) -> dict[int, Arrival]:
+        """Since when each object seen at the end has stood at its final place."""
+        tv = self.track_views() if tracks is None else tracks
+        return arrivals(tv, self._frame_boxes, self._dense_frames, self.video.fps,
+                        hands=self._hand_map(), params=self.params.arrival)
+
+    def _hand_map(self) -> dict[int, NDArray[np.float64]] | None:
+        """Hand boxes per detector frame when a hand detector reported (an empty frame is a
+        frame with no hand), else ``None``."""
+        if not self._hand_source:
+            return None
+        return {f: np.array(self._hands.get(f, []), dtype=np.float64).reshape(-1, 4)
+                for f in self._dense_frames}
 
     # ------------------------------------------------------------------ queries
     def posterior(self, query: Query | str) -> Posterior:
@@ -335,7 +362,10 @@ class Belief:
         q = parse_instruction(query) if isinstance(query, str) else query
         self.advance()
         tracks = self.track_views()
-        segs = extract_segments(tracks, self.video.n_frames, self.video.fps, self.params.segments)
+        arr = self.arrivals(tracks)
+        segs = extract_segments(tracks, self.video.n_frames, self.video.fps, self.params.segments,
+                                hands=self._hand_map(), arrivals=arr)
+        parts = part_of({tv.id: tv for tv in tracks}, arr, self.video.fps)
         contributions = identity_loglik(tracks, q, self._evidence())
         holders = self.holders(tracks)
         question = self._question_for(q)
@@ -348,7 +378,8 @@ class Belief:
                     sub_ll[i] = ll
         return answer_query(q, tracks, segs, contributions, self._time_ll(question), holders,
                             frame=self.video.current_frame, n_frames=self.video.n_frames,
-                            fps=self.video.fps, params=self.params.posterior, sub_time_ll=sub_ll)
+                            fps=self.video.fps, params=self.params.posterior, sub_time_ll=sub_ll,
+                            parts=parts)
 
     def _has_question(self, question: str) -> bool:
         return any(isinstance(r, EventTime) and r.question == question for r in self._frame_free)
@@ -418,6 +449,8 @@ class Belief:
             "hands": {str(k): v for k, v in self._hands.items()},
             "colors": {str(k): v for k, v in self._colors.items()},
             "n_records": self._n_records,
+            "saw_hand_detector": self._saw_hand_detector,
+            "frame_boxes": {str(k): v.tolist() for k, v in self._frame_boxes.items()},
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -509,6 +542,9 @@ class Belief:
             rec = record_from_dict(x)
             b._pending[rec.frame].append(rec)  # type: ignore[index, arg-type]
         b._n_records = int(d["n_records"])
+        b._saw_hand_detector = bool(d.get("saw_hand_detector", False))
+        b._frame_boxes = {int(k): np.array(v, dtype=np.float64).reshape(-1, 4)
+                          for k, v in d.get("frame_boxes", {}).items()}
         return b
 
 
@@ -556,7 +592,7 @@ def _params_to_dict(p: BeliefParams) -> dict[str, Any]:
 def _params_from_dict(d: Mapping[str, Any]) -> BeliefParams:
     types = {"tracker": TrackerParams, "segments": SegmentParams,
              "containment": ContainmentParams, "posterior": PosteriorParams,
-             "stitching": StitchParams}
+             "stitching": StitchParams, "arrival": ArrivalParams}
     kw: dict[str, Any] = {}
     for k, v in d.items():
         kw[k] = types[k](**v) if k in types else v

@@ -11,7 +11,8 @@ receiver / container / covered object). All pure functions.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from typing import Any
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +37,7 @@ class SegmentParams:
     merge_gap_s: float = 0.6
     edge_margin_s: float = 0.6  # births/deaths this close to the ends are not events
     floor: float = 0.05
+    hand_window_s: float = 1.0  # a hand this close in time to a segment may have caused it
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +71,7 @@ class Segment:
     size: float = 1.0
     partners: Mapping[int, float] = field(default_factory=dict)
     partner_kind: str = ""
+    hand: float | None = None
 
 
 def overlap_fraction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
@@ -140,8 +143,17 @@ def _reversals(c: NDArray[np.float64], size: float) -> int:
 
 
 def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
-                     params: SegmentParams | None = None) -> list[Segment]:
-    """All candidate events in the tracks, sorted by start frame."""
+                     params: SegmentParams | None = None,
+                     hands: Mapping[int, NDArray[np.float64]] | None = None,
+                     arrivals: Mapping[int, Any] | None = None) -> list[Segment]:
+    """All candidate events in the tracks, sorted by start frame.
+
+    With ``hands`` (frame -> (H, 4) hand boxes, from a hand detector that looked at every
+    detector frame) each segment records how close a hand came to the object around it
+    (:attr:`Segment.hand`); without, ``hand`` is ``None`` (unknown). With ``arrivals``
+    (track -> :class:`~g2tr_belief.arrival.Arrival`) an object seen at the end appears when it
+    arrived at its final place, not when its (possibly broken) track began.
+    """
     p = params or SegmentParams()
     by_id = {tv.id: tv for tv in tracks}
     margin = int(round(p.edge_margin_s * fps))
@@ -178,7 +190,14 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
                 segs.append(Segment(track=tv.id, start=int(t[max(jump - 2, 0)]),
                                     end=int(t[min(jump + 3, len(t) - 1)]), kind="move",
                                     aspect_change=change, size=size))
-        if tv.first_seen > first_frame + margin:
+        arrived = None if arrivals is None or tv.id not in arrivals else arrivals[tv.id].frame
+        if arrived is not None:
+            if arrived > first_frame + margin:
+                partners, kind = _partners_appear(tv, by_id, fps, at=arrived)
+                segs.append(Segment(track=tv.id, start=max(arrived - margin, 0), end=arrived,
+                                    kind="appear", size=size, partners=partners,
+                                    partner_kind=kind))
+        elif tv.first_seen > first_frame + margin:
             partners, kind = _partners_appear(tv, by_id, fps)
             segs.append(Segment(track=tv.id, start=max(tv.first_seen - margin, 0),
                                 end=tv.first_seen, kind="appear", size=size, partners=partners,
@@ -188,8 +207,31 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
             segs.append(Segment(track=tv.id, start=tv.last_seen,
                                 end=min(tv.last_seen + margin, n_frames - 1), kind="vanish",
                                 size=size, partners=partners, partner_kind=kind))
+    if hands is not None:
+        segs = [replace(s, hand=_hand_near(by_id[s.track], s, hands, fps, p)) for s in segs]
     segs.sort(key=lambda s: (s.start, s.end, s.track))
     return segs
+
+
+def _hand_near(tv: TrackView, seg: Segment, hands: Mapping[int, NDArray[np.float64]],
+               fps: float, p: SegmentParams) -> float:
+    """In [0, 1]: 1 when a hand box touched the object's box within ``hand_window_s`` of the
+    segment, decaying with the gap between them (in object sizes)."""
+    w = int(round(p.hand_window_s * fps))
+    best = 0.0
+    for f in range(seg.start - w, seg.end + w + 1):
+        hb = hands.get(f)
+        if hb is None or len(hb) == 0:
+            continue
+        ob = tv.box_at(f) if tv.box_at(f) is not None else tv.box_at(tv.first_seen)
+        if ob is None:
+            continue
+        size = max(float(np.sqrt((ob[2] - ob[0]) * (ob[3] - ob[1]))), 1.0)
+        for h in hb:
+            best = max(best, float(np.exp(-_gap(ob, h) / size)))
+            if best >= 1.0:
+                return 1.0
+    return best
 
 
 def _normalise(w: dict[int, float]) -> dict[int, float]:
@@ -247,16 +289,17 @@ def _partners_vanish(tv: TrackView, by_id: Mapping[int, TrackView],
 
 
 def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
-                     fps: float) -> tuple[dict[int, float], str]:
+                     fps: float, at: int | None = None) -> tuple[dict[int, float], str]:
     """A track that vanished where this one appeared (replaced it)."""
-    first = tv.box_at(tv.first_seen)
+    t0 = tv.first_seen if at is None else at
+    first = tv.box_at(t0) if at is None else tv.box_at(tv.last_seen)
     assert first is not None
     win = int(round(3.0 * fps))
     w: dict[int, float] = {}
     for k, other in by_id.items():
         if k == tv.id or other.n_seen == 0:
             continue
-        if tv.first_seen - win <= other.last_seen <= tv.first_seen:
+        if t0 - win <= other.last_seen <= t0:
             ob = other.box_at(other.last_seen)
             assert ob is not None
             g = _gap(first, ob)
@@ -270,6 +313,13 @@ def verb_likelihood(seg: Segment, verb: str | None, floor: float = 0.05) -> floa
     """``p(segment looks like this | it is the event "verb")``, in ``[floor, 1]``."""
     if verb is None:
         return 1.0
+    # people do things with their hands: a change no hand came near is the detector's, not an
+    # event (when a hand detector looked; unknown otherwise)
+    hand = 1.0 if seg.hand is None else 0.1 + 0.9 * seg.hand
+    return max(floor, hand * _shape_likelihood(seg, verb, floor))
+
+
+def _shape_likelihood(seg: Segment, verb: str, floor: float) -> float:
     size = max(seg.size, 1.0)
     moved = seg.kind == "move" and seg.displacement > 0.5 * size
     returned = seg.kind == "move" and seg.path > 1.5 * size and seg.displacement < 0.5 * seg.path

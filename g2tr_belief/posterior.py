@@ -225,7 +225,8 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                  time_ll: NDArray[np.float64] | None, holders: Mapping[int, HolderBelief],
                  frame: int, n_frames: int, fps: float,
                  params: PosteriorParams | None = None,
-                 sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None) -> Posterior:
+                 sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None,
+                 parts: Mapping[int, int] | None = None) -> Posterior:
     """The posterior of ``query`` given everything the belief holds (see the module docstring)."""
     p = params or PosteriorParams()
     by_id = {tv.id: tv for tv in tracks}
@@ -299,6 +300,8 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
             mass = pk * q
             if mass <= 0:
                 continue
+            if parts and isinstance(c, int) and c in parts:
+                c = parts[c]  # a part of a larger object seen whole: the whole answers
             if c == GONE:
                 box = None
             else:

@@ -1,0 +1,154 @@
+"""When did what stands at a place at the end arrive there? Evidence that survives bad tracking.
+
+A track-by-track history breaks when a detector flickers, splits an object into parts or loses
+it under a hand: a broken track looks like an object "appearing" mid-video. This module asks a
+question that needs no identity through time: for an object seen at the end, with box ``B``,
+since when has *something of its size* been detected at ``B``? A frame counts as "there" when a
+detection overlaps ``B`` well (IoU), or when detections lying inside ``B`` (its parts) cover most
+of it; frames where a hand covers ``B`` say nothing. The start of the final unbroken run of
+"there" frames is the object's **arrival**; an arrival well after the video began is a placing
+(or a move ending there), wherever the tracks broke.
+
+Two objects seen at the end that arrived together and one of which lies inside the other are one
+object seen whole and in parts (:func:`part_of`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .history import TrackView
+from .tracking.association import iou_matrix
+
+__all__ = ["ArrivalParams", "Arrival", "arrivals", "part_of"]
+
+
+@dataclass(frozen=True, slots=True)
+class ArrivalParams:
+    min_iou: float = 0.4  # one detection this close to B is the object
+    part_inside: float = 0.7  # a detection with this share of its area inside B is a part
+    part_cover: float = 0.5  # parts covering this share of B are the object
+    hand_cover: float = 0.3  # a hand over this share of B hides it: no evidence
+    max_gap_s: float = 0.7  # absences shorter than this inside the final run are flicker
+    end_window_s: float = 0.5  # "seen at the end": seen within this of the last detector frame
+
+
+@dataclass(frozen=True, slots=True)
+class Arrival:
+    """``track`` has stood at its final box since frame ``frame`` (the first detector frame of
+    the final run); ``present`` (D,) says, per detector frame, whether it was there."""
+
+    track: int
+    frame: int
+    present: NDArray[np.bool_]
+
+
+def _covered_share(box: NDArray[np.float64], others: NDArray[np.float64]) -> float:
+    """Share of ``box``'s area covered by the union of ``others`` (rasterised on a coarse grid)."""
+    if len(others) == 0:
+        return 0.0
+    x1, y1, x2, y2 = box
+    n = 16
+    xs = x1 + (np.arange(n) + 0.5) * (x2 - x1) / n
+    ys = y1 + (np.arange(n) + 0.5) * (y2 - y1) / n
+    gx, gy = np.meshgrid(xs, ys)
+    inside = np.zeros(gx.shape, dtype=bool)
+    for o in others:
+        inside |= (gx >= o[0]) & (gx <= o[2]) & (gy >= o[1]) & (gy <= o[3])
+    return float(inside.mean())
+
+
+def _inside_share(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
+    """For each row of ``a`` (N, 4), the share of its area inside ``box``."""
+    iw = np.clip(np.minimum(a[:, 2], box[2]) - np.maximum(a[:, 0], box[0]), 0, None)
+    ih = np.clip(np.minimum(a[:, 3], box[3]) - np.maximum(a[:, 1], box[1]), 0, None)
+    area = np.maximum((a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]), 1e-9)
+    return iw * ih / area
+
+
+def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.float64]],
+             dense_frames: Sequence[int], fps: float,
+             hands: Mapping[int, NDArray[np.float64]] | None = None,
+             params: ArrivalParams | None = None) -> dict[int, Arrival]:
+    """Arrival of every track seen at the end.
+
+    Parameters
+    ----------
+    tracks : object tracks.
+    frame_boxes : detector frame -> (M, 4) every object box detected then.
+    dense_frames : the detector frames, increasing.
+    hands : detector frame -> (H, 4) hand boxes, if a hand detector looked.
+    """
+    p = params or ArrivalParams()
+    d = np.asarray(dense_frames, dtype=np.int64)
+    if len(d) == 0:
+        return {}
+    last = int(d[-1])
+    end_w = int(round(p.end_window_s * fps))
+    gap = int(round(p.max_gap_s * fps))
+    out: dict[int, Arrival] = {}
+    for tv in tracks:
+        if tv.n_seen == 0 or tv.last_seen < last - end_w:
+            continue
+        box = tv.box_at(tv.last_seen)
+        assert box is not None
+        present = np.zeros(len(d), dtype=bool)
+        unknown = np.zeros(len(d), dtype=bool)
+        for i, f in enumerate(d):
+            hb = None if hands is None else hands.get(int(f))
+            if hb is not None and len(hb) and _covered_share(box, hb) >= p.hand_cover:
+                unknown[i] = True
+                continue
+            fb = frame_boxes.get(int(f))
+            if fb is None or len(fb) == 0:
+                continue
+            if iou_matrix(box[None], fb)[0].max() >= p.min_iou:
+                present[i] = True
+                continue
+            parts = fb[_inside_share(fb, box) >= p.part_inside]
+            present[i] = _covered_share(box, parts) >= p.part_cover
+        # walk back from the end: the run of present frames continues through hands and through
+        # absences shorter than the gap
+        start: int | None = None
+        for i in range(len(d) - 1, -1, -1):
+            if present[i]:
+                start = i
+            elif not unknown[i] and start is not None and int(d[start]) - int(d[i]) > gap:
+                break
+        if start is None:
+            continue
+        out[tv.id] = Arrival(track=tv.id, frame=int(d[start]), present=present)
+    return out
+
+
+def part_of(tracks: Mapping[int, TrackView], arr: Mapping[int, Arrival], fps: float,
+            inside: float = 0.8, together_s: float = 1.0) -> dict[int, int]:
+    """Map ``part -> whole`` for end-visible tracks lying inside a larger one that arrived within
+    ``together_s`` of it (parts of one object: the whole's box answers for them)."""
+    ids = sorted(arr)
+    out: dict[int, int] = {}
+    boxes = {k: tracks[k].box_at(tracks[k].last_seen) for k in ids}
+    area = {k: float((b[2] - b[0]) * (b[3] - b[1])) for k, b in boxes.items() if b is not None}
+    w = int(round(together_s * fps))
+    for a in ids:
+        best, best_area = None, np.inf
+        for b in ids:
+            if a == b or area[b] <= 1.4 * area[a]:
+                continue
+            if abs(arr[a].frame - arr[b].frame) > w:
+                continue
+            if _inside_share(boxes[a][None], boxes[b])[0] >= inside and area[b] < best_area:
+                best, best_area = b, area[b]
+        if best is not None:
+            out[a] = best
+    # follow chains to the outermost whole
+    for a in list(out):
+        seen = {a}
+        while out[a] in out and out[a] not in seen:
+            seen.add(out[a])
+            out[a] = out[out[a]]
+    return out
