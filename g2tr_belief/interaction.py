@@ -72,6 +72,7 @@ class Segment:
     partners: Mapping[int, float] = field(default_factory=dict)
     partner_kind: str = ""
     hand: float | None = None
+    end_visible: bool | None = None  # the track is seen at the end (None: not known)
 
 
 def overlap_fraction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
@@ -209,6 +210,8 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
                                 size=size, partners=partners, partner_kind=kind))
     if hands is not None:
         segs = [replace(s, hand=_hand_near(by_id[s.track], s, hands, fps, p)) for s in segs]
+    if arrivals is not None:
+        segs = [replace(s, end_visible=s.track in arrivals) for s in segs]
     segs.sort(key=lambda s: (s.start, s.end, s.track))
     return segs
 
@@ -316,7 +319,16 @@ def verb_likelihood(seg: Segment, verb: str | None, floor: float = 0.05) -> floa
     # people do things with their hands: a change no hand came near is the detector's, not an
     # event (when a hand detector looked; unknown otherwise)
     hand = 1.0 if seg.hand is None else 0.1 + 0.9 * seg.hand
-    return max(floor, hand * _shape_likelihood(seg, verb, floor))
+    # verbs that leave the object standing in view: an object not seen at the end was more
+    # likely carried through (or a detector's ghost) than put down, unless something hid it
+    rest = 1.0
+    if seg.end_visible is False and verb in _LEAVES_IN_VIEW:
+        rest = 0.3
+    return max(floor, hand * rest * _shape_likelihood(seg, verb, floor))
+
+
+_LEAVES_IN_VIEW = frozenset({"place", "pick_place", "drop", "move", "push", "near", "rotate",
+                             "wipe", "pour", "stack", "replace", "take_out", "uncover"})
 
 
 def _shape_likelihood(seg: Segment, verb: str, floor: float) -> float:
