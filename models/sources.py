@@ -1,7 +1,10 @@
 """Observation sources by name: each turns a scene folder and a query into a log's records.
 
 ``oracle`` and ``simulated`` read the scene's ``truth.json``; ``opencv`` reads only
-``video.mp4`` (``models.opencv``, which answers for the whole video, whatever the query).
+``video.mp4``: on a folder from ``scenes.render`` (it has ``scene.json``) the rendered-scene
+detector of ``models.opencv.scene_detector`` and the pipeline calls built on it
+(``models.opencv.scene_pipeline``, which takes the query's instruction text from ``scene.json``
+and nothing else), on any other folder ``models.opencv.observe_video``.
 """
 
 from __future__ import annotations
@@ -37,6 +40,10 @@ def _opencv(scene_dir: Path, query_index: int, rng: np.random.Generator):
     video = scene_dir / "video.mp4"
     if not video.exists():
         raise SourceError(f"{scene_dir}: no video.mp4 for the opencv models")
+    if (scene_dir / "scene.json").exists():
+        # a folder from scenes.render: the detector for rendered tables (reads the video only)
+        from .opencv.scene_pipeline import scene_log
+        return scene_log(scene_dir, query_index)
     from .opencv import observe_video
     return observe_video(video, rng)
 
