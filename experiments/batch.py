@@ -229,10 +229,11 @@ def run_batch(jobs: Sequence[Job], fn: Callable[[Mapping[str, Any]], Any],
             result = fn(job.params)
             json.dumps(result, allow_nan=False)  # refuse what the results file cannot hold
             rec = JobRecord(job.id, sha, "ok", result=result,
-                            seconds=time.perf_counter() - t0)
+                            seconds=round(time.perf_counter() - t0, 6))
         except Exception as e:  # noqa: BLE001 - a failed job is recorded, the batch goes on
             msg = f"{type(e).__name__}: {e}".replace("\n", " ")
-            rec = JobRecord(job.id, sha, "error", error=msg, seconds=time.perf_counter() - t0)
+            rec = JobRecord(job.id, sha, "error", error=msg,
+                            seconds=round(time.perf_counter() - t0, 6))
         records.pop(job.id, None)
         records[job.id] = rec
         _write_results(path, records)
