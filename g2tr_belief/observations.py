@@ -539,6 +539,8 @@ def record_from_dict(d: Any, video: VideoInfo | None = None) -> _Record:
     kind = d.get("kind")
     if kind is None:
         raise LogError("missing required key", field="kind")
+    if not isinstance(kind, str):
+        raise LogError(f"expected a string, got {type(kind).__name__}", field="kind")
     if kind not in KINDS:
         raise LogError(f"unknown kind {kind!r} (known: {', '.join(KINDS)})", field="kind")
     cls = KINDS[kind]
