@@ -48,8 +48,8 @@ from .video import read_video
 
 __all__ = ["CLASSES", "COLOR_WORDS", "OBJECT_SOURCE", "HAND_SOURCE", "GROUNDER_SOURCE",
            "SceneParams", "SceneObject", "SceneFrame", "wood_evidence", "skin_pixels",
-           "color_words", "classify", "detect_frame", "ground_phrase", "ground_objects", "observe_scene_video",
-           "phrase_words"]
+           "color_words", "classify", "detect_frame", "ground_phrase", "ground_objects",
+           "observe_scene_video", "phrase_words"]
 
 OBJECT_SOURCE = "opencv-scene-objects"
 HAND_SOURCE = "opencv-hands"
@@ -100,7 +100,7 @@ class SceneParams:
     high: float = 1.6  # evidence of a surely-foreground pixel
     low: float = 0.9  # evidence of a pixel that joins a foreground region
     min_area: int = 90  # px, smallest object region
-    min_split_area: int = 260  # px, smallest second-colour part split off as its own object
+    min_split_area: int = 120  # px, smallest second-colour part split off as its own object
     hand_radius: float = 52.0  # px, the hand box is the arm's pixels this close to its tip
     min_arm_area: int = 500  # px, a skin region this large is an arm even away from the border
     row_stride: int = 4  # columns sampled for the per-row wood median
@@ -314,34 +314,84 @@ def _regions(ev: NDArray[np.float32], arm: NDArray[np.bool_], p: SceneParams
 
 def _split_colours(sl: tuple[slice, slice], sub: NDArray[np.bool_], fam: NDArray[np.int8],
                    p: SceneParams) -> list[tuple[tuple[slice, slice], NDArray[np.bool_]]]:
-    """Split a region holding a second saturated colour in a compact part of its own (a cube on a
-    notebook): that part becomes an object and the region keeps its full outline (the object
-    below is partly hidden, its box is its whole extent)."""
+    """Split off the compact parts of a region that are saturated and not of its main colour (a
+    cube on a notebook, a ball going into a cup): each becomes an object and the region keeps
+    its full outline (the object below is partly hidden, its box is its whole extent).
+
+    The other-coloured pixels are closed (7 px disc) and their holes filled (a highlight, a
+    finger over it); a part is kept when it has ``min_split_area`` px, at most 80% of the region,
+    is at least 10 px across and fills at least half its own box (a label stripe across a bottle
+    or a cross on a medicine box does not).
+    """
     f = fam[sl]
     area = int(sub.sum())
     counts = np.bincount(f[sub].astype(np.int64), minlength=8)[:_N_CHROM]
     if counts.sum() == 0:
         return [(sl, sub)]
     main = int(np.argmax(counts))
+    if counts.sum() - counts[main] < p.min_split_area:
+        return [(sl, sub)]
     out = [(sl, sub)]
-    for k in np.argsort(-counts):
-        k = int(k)
-        if k == main or counts[k] < p.min_split_area:
+    other = (sub & (f != main) & (f < _N_CHROM)).astype(np.uint8)
+    other = cv2.morphologyEx(other, cv2.MORPH_CLOSE,
+                             cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
+    other = ndimage.binary_fill_holes(other).astype(np.uint8) & sub.astype(np.uint8)
+    other = cv2.morphologyEx(other, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, lab, st, _ = cv2.connectedComponentsWithStats(other, connectivity=8)
+    for j in range(1, n):
+        x, y, bw, bh, a = (int(v) for v in st[j])
+        if a < p.min_split_area or a > 0.8 * area or min(bw, bh) < 10 or a < 0.5 * bw * bh:
             continue
-        part = (sub & (f == k)).astype(np.uint8)
-        part = cv2.morphologyEx(part, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-        n, lab, st, _ = cv2.connectedComponentsWithStats(part, connectivity=8)
-        for j in range(1, n):
-            x, y, bw, bh, a = (int(v) for v in st[j])
-            if a < p.min_split_area or a > 0.8 * area or min(bw, bh) < 10:
+        m = lab[y:y + bh, x:x + bw] == j
+        out.append(((slice(sl[0].start + y, sl[0].start + y + bh),
+                     slice(sl[1].start + x, sl[1].start + x + bw)), m))
+    return out
+
+
+def _merge_across_hand(regions: list[tuple[tuple[slice, slice], NDArray[np.bool_]]],
+                       fam: NDArray[np.int8], arm_ring: NDArray[np.bool_], max_gap: int = 12
+                       ) -> list[tuple[tuple[slice, slice], NDArray[np.bool_]]]:
+    """Join regions that a hand's fingers cut apart: both border the arm, have the same main
+    colour family, and their boxes are at most ``max_gap`` px apart."""
+    info = []
+    for sl, sub in regions:
+        counts = np.bincount(fam[sl][sub].astype(np.int64), minlength=8)
+        info.append((int(np.argmax(counts)), bool(arm_ring[sl][sub].any()),
+                     (sl[1].start, sl[0].start, sl[1].stop, sl[0].stop)))
+    parent = list(range(len(regions)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            (fi, hi, bi), (fj, hj, bj) = info[i], info[j]
+            if not (hi and hj and fi == fj):
                 continue
-            # compact: fills most of its own box (a label stripe across a bottle does not)
-            if a < 0.6 * bw * bh:
-                continue
-            m = lab[y:y + bh, x:x + bw] == j
-            m = ndimage.binary_fill_holes(m)
-            out.append(((slice(sl[0].start + y, sl[0].start + y + bh),
-                         slice(sl[1].start + x, sl[1].start + x + bw)), m))
+            dx = max(bi[0] - bj[2], bj[0] - bi[2], 0)
+            dy = max(bi[1] - bj[3], bj[1] - bi[3], 0)
+            if max(dx, dy) <= max_gap:
+                parent[root(j)] = root(i)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(regions)):
+        groups.setdefault(root(i), []).append(i)
+    out = []
+    for members in groups.values():
+        if len(members) == 1:
+            out.append(regions[members[0]])
+            continue
+        x0 = min(info[i][2][0] for i in members)
+        y0 = min(info[i][2][1] for i in members)
+        x1 = max(info[i][2][2] for i in members)
+        y1 = max(info[i][2][3] for i in members)
+        m = np.zeros((y1 - y0, x1 - x0), bool)
+        for i in members:
+            sl, sub = regions[i]
+            m[sl[0].start - y0:sl[0].stop - y0, sl[1].start - x0:sl[1].stop - x0] |= sub
+        out.append(((slice(y0, y1), slice(x0, x1)), m))
     return out
 
 
@@ -444,7 +494,8 @@ def detect_frame(frame: NDArray[np.uint8], params: SceneParams = SceneParams()) 
     fam, hsv = _families(frame)
     arm_ring = cv2.dilate(arm.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
     objs: list[SceneObject] = []
-    for sl0, sub0 in _regions(ev, arm, p):
+    regions = _merge_across_hand(_regions(ev, arm, p), fam, arm_ring)
+    for sl0, sub0 in regions:
         for sl, sub in _split_colours(sl0, sub0, fam, p):
             ys, xs = np.nonzero(sub)
             if len(xs) < p.min_area:

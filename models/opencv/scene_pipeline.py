@@ -24,7 +24,7 @@ import json
 import math
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -117,15 +117,43 @@ def _stream_cached(path: str, mtime_ns: int, size: int, stride: int) -> SceneStr
     if clip.scale != 1.0:
         raise InstructionError(f"{path}: a rendered scene is at most 640 px wide, this one is "
                                f"{clip.size[0]} px")
-    objs, hands = [], []
+    objs: list[tuple[SceneObject, ...]] = []
+    hands = []
     for frame in clip.frames:
         det = detect_frame(frame, SceneParams())
-        objs.append(det.objects)
+        objs.append(inherit_classes(objs[-1] if objs else (), det.objects))
         hands.append(det.hand_boxes)
     info = VideoInfo(source="video", fps=clip.fps, size=clip.size, n_frames=clip.n_frames,
                      path=clip.path)
     return SceneStream(info=info, frames=clip.indices, objects=tuple(objs), hands=tuple(hands),
                        seconds=time.perf_counter() - t0)
+
+
+def inherit_classes(prev: Sequence[SceneObject], cur: Sequence[SceneObject],
+                    min_similarity: float = 0.7) -> tuple[SceneObject, ...]:
+    """Regions a hand cuts keep the class of what they were a frame before.
+
+    A region that borders a hand shows only part of its object, so its outline says little of
+    its class. If a region of the previous frame looks like it (Bhattacharyya coefficient of the
+    appearance histograms at least ``min_similarity``) and lies within one object size of it,
+    the region takes that region's class probabilities and label (which may be inherited in
+    turn, back to the last frame the object was seen whole).
+    """
+    out = []
+    for o in cur:
+        if not o.touches_hand or not prev:
+            out.append(o)
+            continue
+        size = max(o.box[2] - o.box[0], o.box[3] - o.box[1], 1.0)
+        best, bp = 0.0, None
+        for q in prev:
+            sim = float(np.sqrt(o.appearance * q.appearance).sum())
+            d = float(np.linalg.norm(_centre(o.box) - _centre(q.box)))
+            qsize = max(q.box[2] - q.box[0], q.box[3] - q.box[1], 1.0)
+            if sim >= min_similarity and d <= max(size, qsize) and sim > best:
+                best, bp = sim, q
+        out.append(o if bp is None else replace(o, label=bp.label, class_p=bp.class_p))
+    return tuple(out)
 
 
 def scene_stream(video: str | os.PathLike[str], stride: int = 1) -> SceneStream:
