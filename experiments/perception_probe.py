@@ -4,14 +4,14 @@ clips of ../shared/data/g2tr-real?
 For each item: the best IoU of any last-frame object detection with the ground-truth box (the
 ceiling any reasoning over these detections can reach), whether that detection is an occlusion
 carry-over, and its class guess and colours. Per clip: frames with and without a hand, the
-interactions found, and whether object births (a detection with no IoU >= 0.3 match in the
-previous processed frame) happen near a hand (within 0.5 s of a hand-present frame).
+stable identities found, and the stability of the detections (see :func:`stability`).
 
 Usage::
 
     python -m experiments.perception_probe [--data DIR] [--stride 2] [--overlays 1,10,13]
 
-Writes experiments/results/perception_probe.csv and .md, and overlay PNGs of the last frame.
+Writes experiments/results/perception_probe.csv (items), perception_probe_clips.csv (clips) and
+.md, and overlay PNGs of the last frame.
 """
 
 from __future__ import annotations
@@ -38,22 +38,53 @@ def iou(a, b) -> float:
     return inter / union if union > 0 else 0.0
 
 
-def births_near_hands(per, near_s: float = 0.5) -> tuple[int, int]:
-    """(births, births within near_s of a hand-present processed frame)."""
+def stability(per, near_s: float = 0.5) -> dict:
+    """Frame-to-frame stability of the object detections of one clip.
+
+    * births: detections with no IoU >= 0.5 match in the previous processed frame (carried
+      occluded boxes included: the engine sees them as boxes too); ``births_near_hand`` those
+      within ``near_s`` of a processed frame with a hand box;
+    * jitter: over pairs of consecutive processed frames, for detections matched at IoU >= 0.5
+      (greedy, best first) whose box is at least 20 px (processed) from every hand box of both
+      frames (untouched objects), the mean and the 90th percentile of the largest change of a
+      box side (clip px), and the share of such pairs whose box did not move at all.
+    """
     idx = per.clip.indices
     hand = np.array([len(h.boxes) > 0 for h in per.hands])
     hand_frames = idx[hand]
-    n = near = 0
+    births = near = 0
+    jit: list[float] = []
+
+    def far(b, hb) -> bool:
+        return all(b[2] + 20 < h[0] or h[2] + 20 < b[0] or b[3] + 20 < h[1] or h[3] + 20 < b[1]
+                   for h in hb)
+
     for i in range(1, len(idx)):
-        for o in per.objects[i]:
-            if o.occluded:
+        prev, cur = per.objects[i - 1], per.objects[i]
+        for o in cur:
+            if any(iou(o.box, p.box) >= 0.5 for p in prev):
                 continue
-            if any(iou(o.box, p.box) >= 0.3 for p in per.objects[i - 1]):
-                continue
-            n += 1
+            births += 1
             if len(hand_frames) and np.min(np.abs(hand_frames - idx[i])) <= near_s * per.clip.fps:
                 near += 1
-    return n, near
+        pairs = sorted(((iou(o.box, p.box), a, b) for a, o in enumerate(cur)
+                        for b, p in enumerate(prev)), reverse=True)
+        used_a, used_b = set(), set()
+        hb = list(per.hands[i].boxes) + list(per.hands[i - 1].boxes)
+        for v, a, b in pairs:
+            if v < 0.5:
+                break
+            if a in used_a or b in used_b:
+                continue
+            used_a.add(a)
+            used_b.add(b)
+            if far(cur[a].box, hb) and far(prev[b].box, hb):
+                jit.append(max(abs(x - y) for x, y in zip(cur[a].box, prev[b].box, strict=True))
+                           / per.clip.scale)
+    j = np.array(jit) if jit else np.zeros(1)
+    return {"births": births, "births_near_hand": near, "jitter_pairs": len(jit),
+            "jitter_mean": float(j.mean()), "jitter_p90": float(np.percentile(j, 90)),
+            "still": float((j == 0).mean())}
 
 
 def overlay(per, gts, path: Path) -> None:
@@ -80,15 +111,19 @@ def main(argv: list[str] | None = None) -> int:
                                           / "g2tr-real"))
     ap.add_argument("--stride", type=int, default=2)
     ap.add_argument("--overlays", default="")
+    ap.add_argument("--out", default=str(RESULTS), help="folder for the tables and overlays")
     ap.add_argument("--no-change-split", action="store_true")
     ap.add_argument("--no-carry", action="store_true")
+    ap.add_argument("--per-frame", action="store_true",
+                    help="segment every frame on its own (the method before stable objects)")
     args = ap.parse_args(argv)
     data = Path(args.data)
+    out_dir = Path(args.out)
     items = json.loads((data / "items.json").read_text())["items"]
     by_clip: dict[str, list[dict]] = {}
     for it in items:
         by_clip.setdefault(it["video"], []).append(it)
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    out_dir.mkdir(parents=True, exist_ok=True)
     want = {s.strip() for s in args.overlays.split(",") if s.strip()}
     rows, clips = [], []
     t_all = time.perf_counter()
@@ -96,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         clip = read_video(data / video, stride=args.stride)
         per = observe_clip(clip, split_by_change=not args.no_change_split,
-                           carry=not args.no_carry)
+                           carry=not args.no_carry, stable=not args.per_frame)
         secs = time.perf_counter() - t0
         last = per.objects[-1]
         boxes = [tuple(v / clip.scale for v in o.box) for o in last]
@@ -110,18 +145,20 @@ def main(argv: list[str] | None = None) -> int:
                          "colors": "/".join(last[k].colors) if k >= 0 else "",
                          "occluded": bool(last[k].occluded) if k >= 0 else False})
         hand = [len(h.boxes) > 0 for h in per.hands]
-        nb, near = births_near_hands(per)
+        st = stability(per)
+        n_gt = len({tuple(it["box"]) for it in its})
         clips.append({"video": video, "frames": clip.n_frames, "processed": len(clip.indices),
                       "hand_frames": int(sum(hand)), "no_hand_frames": len(hand) - int(sum(hand)),
-                      "interactions": ";".join(f"{x.start}-{x.end}" for x in per.interactions),
-                      "births": nb, "births_near_hand": near, "seconds": round(secs, 2)})
+                      "stable_ids": len({o.ident for fr in per.objects for o in fr
+                                         if o.ident >= 0}),
+                      "n_gt": n_gt, **st, "seconds": round(secs, 2)})
         stem = Path(video).stem
         if stem in want:
-            overlay(per, [it["box"] for it in its], RESULTS / f"perception_probe_{stem}.png")
+            overlay(per, [it["box"] for it in its], out_dir / f"perception_probe_{stem}.png")
         print(f"{video}: {secs:.1f} s, hits "
               f"{sum(r['hit'] for r in rows if r['video'] == video)}/{len(its)}", file=sys.stderr)
     total = time.perf_counter() - t_all
-    with open(RESULTS / "perception_probe.csv", "w", newline="") as f:
+    with open(out_dir / "perception_probe.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
@@ -144,17 +181,37 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {r['id']} | {r['video']} | {r['instruction']} | {r['best_iou']:.2f} | "
                      f"{'yes' if r['hit'] else 'no'} | {r['label']} | {r['colors']} | "
                      f"{'yes' if r['occluded'] else ''} |")
-    lines += ["", "## Clips (hands and object births)", "",
-              "A birth is a last-frame-style detection with no IoU >= 0.3 match in the previous "
-              "processed frame; near hand = within 0.5 s of a frame with a hand box.", "",
-              "| clip | frames | processed | hand | no hand | interactions (frames) | births | "
-              "births near hand | s |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    tb = sum(c["births"] for c in clips)
+    tg = sum(c["n_gt"] for c in clips)
+    jp = sum(c["jitter_pairs"] for c in clips)
+    jm = sum(c["jitter_mean"] * c["jitter_pairs"] for c in clips) / max(1, jp)
+    still = sum(c["still"] * c["jitter_pairs"] for c in clips) / max(1, jp)
+    lines[6:6] = [f"**Stability:** {tb} births over {len(clips)} clips "
+                  f"({tb / max(1, tg):.1f} per distinct ground-truth object, {tg} of them); "
+                  f"untouched-box jitter {jm:.2f} px mean over {jp} matched pairs, "
+                  f"{100 * still:.0f}% of them exactly still.", ""]
+    lines += ["", "## Clips (hands, stable identities, stability)", "",
+              "A birth is a detection with no IoU >= 0.5 match in the previous processed frame; "
+              "near hand = within 0.5 s of a frame with a hand box. gt = distinct ground-truth "
+              "boxes of the clip's items (a lower bound on the objects placed). Jitter: largest "
+              "side change (clip px) of a box matched at IoU >= 0.5 between consecutive processed "
+              "frames, at least 20 px from any hand box; still = share of those pairs that did "
+              "not move. ids: distinct stable identities reported in the clip.", "",
+              "| clip | frames | processed | hand | ids | gt | births | near hand | "
+              "jitter mean | jitter p90 | still | s |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for c in clips:
         lines.append(f"| {c['video']} | {c['frames']} | {c['processed']} | {c['hand_frames']} | "
-                     f"{c['no_hand_frames']} | {c['interactions']} | {c['births']} | "
-                     f"{c['births_near_hand']} | {c['seconds']} |")
-    (RESULTS / "perception_probe.md").write_text("\n".join(lines) + "\n")
-    print(f"ceiling {hits}/{len(rows)}; {total:.1f} s")
+                     f"{c['stable_ids']} | {c['n_gt']} | {c['births']} | {c['births_near_hand']} | "
+                     f"{c['jitter_mean']:.2f} | {c['jitter_p90']:.2f} | {c['still']:.2f} | "
+                     f"{c['seconds']} |")
+    (out_dir / "perception_probe.md").write_text("\n".join(lines) + "\n")
+    with open(out_dir / "perception_probe_clips.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(clips[0]))
+        w.writeheader()
+        w.writerows(clips)
+    print(f"ceiling {hits}/{len(rows)}; births {tb}; jitter {jm:.2f} px, still {still:.2f}; "
+          f"{total:.1f} s")
     return 0
 
 

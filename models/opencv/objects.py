@@ -44,6 +44,9 @@ class ObjectBlob:
         :func:`models.opencv.colors.appearance` of the region.
     occluded : bool
         True when the box is carried over from an earlier frame because a hand covers the object.
+    ident : int
+        The perception's identity of a stable object (the same in every frame it is reported
+        in; see :mod:`models.opencv.epochs`); -1 for a per-frame detection (an object in motion).
     """
 
     box: tuple[float, float, float, float]
@@ -53,6 +56,7 @@ class ObjectBlob:
     colors: tuple[str, ...]
     appearance: NDArray[np.float64]
     occluded: bool = False
+    ident: int = -1
 
 
 def object_mask(evidence: NDArray[np.float32], table: NDArray[np.bool_],

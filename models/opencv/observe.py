@@ -7,8 +7,11 @@ Steps, all on frames downscaled to at most 640 px wide:
    processed frame, the arm mask and hand boxes (:mod:`.hands`);
 3. interactions = runs of frames with a hand over the table; a snapshot of the scene before and
    after each, and their difference (the change blob of that interaction);
-4. per frame: object regions against the wood (:mod:`.objects`), split by the change blobs of the
-   interactions already over, and boxes kept through hand occlusion (the last unoccluded box).
+4. stable objects (:mod:`.stable`): each frame's segmentation against its wood only proposes
+   objects; an object confirmed in two processed frames with no arm near keeps one box and one
+   identity while its pixels look as they did, carried (``occluded``) under a hand, gone when
+   they change. (``stable=False``: the earlier per-frame segmentation, split by the change blobs
+   of the interactions already over, with boxes kept through hand occlusion.)
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from g2tr_belief.observations import Detections, VideoInfo
 from .background import gain_normalise, median_background, snapshot
 from .hands import HandFrame, detect_hands
 from .objects import ObjectBlob, describe, object_mask, split_regions
+from .stable import stable_objects
 from .table import fit_wood, object_evidence, table_region, to_lab
 from .video import Clip, read_video
 
@@ -97,11 +101,7 @@ def _carry_occluded(prev: Sequence[ObjectBlob], cur: list[ObjectBlob],
     out = list(cur)
     for p in prev:
         share = arm_share(p.box)
-        best, bi = 0.0, -1
-        for i, c in enumerate(out):
-            v = _iou(p.box, c.box)
-            if v > best:
-                best, bi = v, i
+        best = max((_iou(p.box, c.box) for c in out), default=0.0)
         if share >= 0.10 and best < 0.3:
             # Only when the hand covers much of it; an uncovered miss means it is gone.
             if share >= 0.25:
@@ -110,11 +110,13 @@ def _carry_occluded(prev: Sequence[ObjectBlob], cur: list[ObjectBlob],
 
 
 def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
-                 split_by_change: bool = True, carry: bool = True) -> Perception:
+                 split_by_change: bool = True, carry: bool = True,
+                 stable: bool = True) -> Perception:
     """Run the perception over a decoded clip; see the module docstring.
 
-    ``split_by_change`` and ``carry`` switch off the change-blob splitting and the occlusion
-    carry-over (for ablations).
+    ``stable`` False switches from stable objects (:mod:`.stable`) to an independent
+    segmentation of every frame (the earlier method; ``split_by_change`` and ``carry`` switch
+    off its change-blob splitting and occlusion carry-over, for ablations).
     """
     t0 = time.perf_counter()
     frames = clip.frames
@@ -124,12 +126,14 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
     table = table_region(wood.mask)
     gain_region = wood.mask
     norm = np.empty_like(frames)
+    labs: list[NDArray[np.float32]] = []
     hands: list[HandFrame] = []
     prev_gray: NDArray[np.float32] | None = None
     for i, f in enumerate(frames):
         g, _ = gain_normalise(f, ref, gain_region)
         norm[i] = g
         lab = to_lab(g)
+        labs.append(lab)
         change = object_evidence(lab, ref_lab)
         gray = cv2.GaussianBlur(cv2.cvtColor(g, cv2.COLOR_BGR2GRAY).astype(np.float32), (5, 5), 0)
         motion = None if prev_gray is None else np.abs(gray - prev_gray) > 18
@@ -163,25 +167,40 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
             change = m.astype(bool)
         inter.append(Interaction(start=int(clip.indices[a]), end=int(clip.indices[b]),
                                  change=change))
+    if stable:
+        objects = stable_objects(norm, labs, [h.arm for h in hands], table, wood.chroma,
+                                 fps=clip.fps, step=step)
+    else:
+        objects = _per_frame_objects(norm, labs, hands, table, wood.chroma, inter, clip.indices,
+                                     split_by_change, carry)
+    return Perception(clip=clip, table=table, hands=tuple(hands), objects=tuple(objects),
+                      interactions=tuple(inter), seconds=time.perf_counter() - t0)
+
+
+def _per_frame_objects(norm: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]],
+                       hands: Sequence[HandFrame], table: NDArray[np.bool_],
+                       chroma: NDArray[np.float64], inter: Sequence[Interaction],
+                       indices: NDArray[np.int64], split_by_change: bool,
+                       carry: bool) -> list[tuple[ObjectBlob, ...]]:
+    """Per-frame segmentation against each frame's own wood, each frame on its own."""
     table_area = float(table.sum())
     objects: list[tuple[ObjectBlob, ...]] = []
     prev: list[ObjectBlob] = []
     for i, g in enumerate(norm):
-        lab = to_lab(g)
+        lab = labs[i]
         # The wood of this very frame (its chroma from the reference): a fit on the reference
         # would mix in wherever things moved during the clip.
-        ev = object_evidence(lab, fit_wood(lab, chroma=wood.chroma))
+        ev = object_evidence(lab, fit_wood(lab, chroma=chroma))
         labels = object_mask(ev, table, hands[i].arm)
         done = [it.change for it in reversed(inter)
-                if split_by_change and it.change is not None and it.end < clip.indices[i]]
+                if split_by_change and it.change is not None and it.end < indices[i]]
         labels = split_regions(labels, done)
         cur = describe(labels, ev, g, table_area)
         if carry:
             cur = _carry_occluded(prev, cur, hands[i].arm)
         objects.append(tuple(cur))
         prev = cur
-    return Perception(clip=clip, table=table, hands=tuple(hands), objects=tuple(objects),
-                      interactions=tuple(inter), seconds=time.perf_counter() - t0)
+    return objects
 
 
 def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None = None,
@@ -204,7 +223,9 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
     records : list of Detections
         Per processed frame, in frame order: one ``source="opencv-objects"`` record (labels =
         class guesses; extra keys ``colors`` (list of lists of str), ``appearance`` (list of
-        51-float lists), ``occluded`` (list of bool)) then one ``source="opencv-hands"`` record
+        51-float lists), ``occluded`` (list of bool), ``ids`` (list of int: the perception's
+        identity of a stable object, the same in every frame it is reported in, -1 for an object
+        seen in motion)) then one ``source="opencv-hands"`` record
         (label "hand"). Boxes are in the clip's own px; ``latency_s`` is the perception's wall time
         per processed frame.
 
@@ -237,7 +258,8 @@ def to_records(per: Perception) -> tuple[VideoInfo, list[Detections]]:
             latency_s=lat,
             extra={"colors": [list(o.colors) for o in objs],
                    "appearance": [[round(float(v), 4) for v in o.appearance] for o in objs],
-                   "occluded": [bool(o.occluded) for o in objs]}))
+                   "occluded": [bool(o.occluded) for o in objs],
+                   "ids": [int(o.ident) for o in objs]}))
         h = per.hands[i]
         hb = clip.to_clip_px(h.boxes)
         okh = (hb[:, 2] > hb[:, 0]) & (hb[:, 3] > hb[:, 1])

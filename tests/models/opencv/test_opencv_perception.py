@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from models.opencv import (VideoReadError, color_names, detect_hands, fit_wood, object_evidence,
-                           observe_clip, read_video, table_region, to_lab)
+                           observe_clip, read_video, table_region, to_lab, to_records)
 from models.opencv.objects import describe, object_mask, split_regions
 from models.opencv.video import Clip
 
@@ -174,3 +174,68 @@ def test_real_clip_last_frame_baseline(item_id):
     per = observe_clip(clip)
     boxes = [tuple(v / clip.scale for v in o.box) for o in per.objects[-1]]
     assert max(_iou(b, it["box"]) for b in boxes) >= 0.7
+
+
+def _clip(frames):
+    return Clip(path="synthetic", frames=np.stack(frames), indices=np.arange(len(frames)),
+                fps=10.0, size=(W, H), n_frames=len(frames), scale=1.0)
+
+
+def test_untouched_object_keeps_one_box_and_identity(rng):
+    """Camera noise and a hand working elsewhere: the green object's box never moves, one id."""
+    frames = []
+    for t in range(20):
+        f = draw_objects(wood_frame(rng, gain=1.0 + 0.05 * np.sin(t)), ["green"])
+        if 6 <= t < 12:
+            f = draw_arm(f)
+        frames.append(f)
+    per = observe_clip(_clip(frames))
+    green = OBJECTS["green"][0]
+    seen = [[o for o in fr if o.ident >= 0 and _iou(o.box, green) > 0.5] for fr in per.objects]
+    assert all(len(s) == 1 for s in seen)
+    assert {s[0].ident for s in seen} == {seen[0][0].ident}
+    assert {s[0].box for s in seen} == {seen[0][0].box}
+    assert max(abs(seen[0][0].box[i] - green[i]) for i in range(4)) <= 3
+    assert all(not s[0].occluded for s in seen)  # the arm (x 376-424) never covers it
+    _, recs = to_records(per)
+    objs = [r for r in recs if r.source == "opencv-objects"]
+    assert len(objs) == 20
+    assert all(len(r.extra["ids"]) == len(r.boxes) for r in objs)
+    assert all(seen[0][0].ident in r.extra["ids"] for r in objs)
+
+
+def test_object_placed_against_another_is_cut_along_its_outline(rng):
+    """A blue block put right against the green one: two boxes, not one merged region."""
+    touching = (160, 220, 220, 270)  # shares the green block's right edge (x = 160)
+    frames = []
+    for t in range(24):
+        f = draw_objects(wood_frame(rng), ["green"])
+        if t >= 12:
+            cv2.rectangle(f, touching[:2], (touching[2] - 1, touching[3] - 1), (200, 120, 30), -1)
+        if 9 <= t < 14:
+            f = draw_arm(f)
+        frames.append(f)
+    per = observe_clip(_clip(frames))
+    last = per.objects[-1]
+    assert len(last) == 2
+    for box in (OBJECTS["green"][0], touching):
+        assert any(max(abs(o.box[i] - box[i]) for i in range(4)) <= 3 for o in last), box
+    # the blue block is born once (ident stable from its first report to the end)
+    ids = {o.ident for fr in per.objects for o in fr if _iou(o.box, touching) > 0.5}
+    assert len(ids) == 1 and -1 not in ids
+
+
+def test_object_under_a_hand_is_carried_as_occluded(rng):
+    """The blue block sits under the hand for three frames: same box, occluded, same id."""
+    frames = []
+    for t in range(16):
+        f = draw_objects(wood_frame(rng), ["blue"])
+        if 6 <= t < 9:  # a sleeve from the top, the hand (skin) over the block
+            cv2.rectangle(f, (490, 0), (530, 210), (40, 40, 40), -1)
+            cv2.ellipse(f, (510, 245), (42, 36), 0, 0, 360, (120, 150, 220), -1)
+        frames.append(f)
+    per = observe_clip(_clip(frames))
+    got = [[o for o in fr if o.ident >= 0] for fr in per.objects]
+    assert all(len(g) == 1 for g in got)
+    assert len({g[0].ident for g in got}) == 1 and len({g[0].box for g in got}) == 1
+    assert [g[0].occluded for g in got] == [6 <= t < 9 for t in range(16)]
