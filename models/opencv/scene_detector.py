@@ -183,13 +183,15 @@ def _families(frame: NDArray[np.uint8]) -> tuple[NDArray[np.int8], NDArray[np.ui
     """Per-pixel colour family (h, w) int8 (index into COLOR_WORDS[:8]; 7 = achromatic) and HSV.
 
     Hue families (OpenCV hue, 0..180): red < 6 or >= 170, orange < 19, yellow < 34, green < 85,
-    blue < 128, purple < 150, pink < 170; achromatic when saturation < 60 or value < 45.
+    blue < 128, purple < 150, pink < 170; achromatic when saturation < 60, value < 45 or the
+    spread ``max - min`` of B, G, R (saturation x value / 255) under 25 (dark pixels' hue is
+    noise).
     """
     hsv = cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
     h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
     fam = np.select([(h < 6) | (h >= 170), h < 19, h < 34, h < 85, h < 128, h < 150],
                     [0, 1, 2, 3, 4, 5], default=6).astype(np.int8)
-    fam[(s < 60) | (v < 45)] = 7
+    fam[(s < 60) | (v < 45) | (s.astype(np.uint16) * v < 25 * 255)] = 7
     return fam, hsv
 
 
@@ -198,8 +200,8 @@ def color_words(fam: NDArray[np.int8], hsv: NDArray[np.uint8], *, min_share: flo
     """Colour words of one region from its pixels' families (N,) and HSV values (N, 3).
 
     Chromatic pixels count twice (white labels, grey caps and bright rims are details on most
-    coloured things). The achromatic share is white, grey or black by the 90th percentile of its
-    value (over 200 white, under 90 black); an orange-hued share whose 90th value percentile is
+    coloured things). The achromatic share is black when its median value is under 80, else white
+    when its 90th value percentile is over 200, else grey; an orange-hued share whose 90th value percentile is
     under 175 is brown (a shaded orange object is brighter somewhere). A word is listed when its
     share is at least ``min_share``; the first is always listed.
     """
@@ -218,7 +220,8 @@ def color_words(fam: NDArray[np.int8], hsv: NDArray[np.uint8], *, min_share: flo
         vals = hsv[fam == k, 2]
         p90 = float(np.percentile(vals, 90)) if len(vals) else 0.0
         if k == 7:
-            word = "white" if p90 > 200 else ("black" if p90 < 90 else "grey")
+            med = float(np.median(vals))
+            word = "black" if med < 80 else ("white" if p90 > 200 else "grey")
         elif k == 1 and p90 < 175:
             word = "brown"
         else:
@@ -411,13 +414,15 @@ def _shape(sub: NDArray[np.bool_]) -> dict[str, float]:
 
 def _cues(sub: NDArray[np.bool_], lab: NDArray[np.float32], fam: NDArray[np.int8]
           ) -> dict[str, float]:
-    """Inside-the-outline cues, each in [0, 1] or a small number:
+    """Inside-the-outline cues:
 
-    * ``white``: share of achromatic bright pixels (labels, bands);
+    * ``white``: share of achromatic bright pixels (labels, bands), in [0, 1];
     * ``dark_inside``: how much darker the middle (radius < 0.38 of the box) is than the ring
-      near the outline (0.40..0.50), in L units / 20 (cups and bowls are hollow; balls are lit);
-    * ``texture``: mean absolute 4-px-period luminance pattern (a cloth's weave), L units;
-    * ``speckle``: share of pixels much darker than their 5x5 neighbourhood (pores, dots).
+      near the outline (0.40..0.50), in L units / 20 (cups, bowls and boxes are hollow; balls and
+      fruit are lit from above, brighter inside);
+    * ``weave``: the correlation of the high-passed luminance with itself 4 px away minus 2 px
+      away, along x and y, over the region's core (a cloth's weave repeats every 4 px), in
+      [-2, 2].
     """
     h, w = sub.shape
     L = lab[..., 0]
@@ -430,16 +435,21 @@ def _cues(sub: NDArray[np.bool_], lab: NDArray[np.float32], fam: NDArray[np.int8
     dark = 0.0
     if inner.sum() > 10 and ring.sum() > 10:
         dark = float((np.median(L[ring]) - np.median(L[inner])) / 20.0)
-    core = cv2.erode(sub.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-    texture = 0.0
-    speckle = 0.0
-    if core.sum() > 30:
-        blur = cv2.blur(L, (5, 5))
-        hp = L - blur
-        texture = float(np.abs(hp[core]).mean())
-        speckle = float((hp[core] < -4.0).mean())
+    core = cv2.erode(sub.astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
+    weave = 0.0
+    if core.sum() > 60:
+        hp = L - cv2.blur(L, (7, 7))
+        hp = np.where(core, hp - hp[core].mean(), 0.0)
+        var = float((hp[core] ** 2).mean()) + 1e-6
+
+        def corr(dy: int, dx: int) -> float:
+            a = hp[: h - dy, : w - dx] * hp[dy:, dx:]
+            m = core[: h - dy, : w - dx] & core[dy:, dx:]
+            return float(a[m].mean()) / var if m.any() else 0.0
+
+        weave = 0.5 * ((corr(0, 4) - corr(0, 2)) + (corr(4, 0) - corr(2, 0)))
     white = float(((fam == 7) & (L > 78))[sub].mean())
-    return {"white": white, "dark_inside": dark, "texture": texture, "speckle": speckle}
+    return {"white": white, "dark_inside": dark, "weave": weave}
 
 
 def classify(shape: Mapping[str, float], cues: Mapping[str, float], colors: Sequence[str]
@@ -447,33 +457,36 @@ def classify(shape: Mapping[str, float], cues: Mapping[str, float], colors: Sequ
     """Class probabilities over :data:`CLASSES` from outline features and cues.
 
     Log-likelihood per class: size (log long and short side against the class's, sd 0.13), the
-    silhouette family (fill of the minimum-area rectangle: a disc fills pi/4, a rectangle all,
-    a crescent half), and cues: a darker inside for cups and bowls, white for bottles' labels,
-    notebooks' labels, markers' bands and medicine's band, weave texture for cloth, pores for
-    sponges. Normalised to sum to 1.
+    silhouette family (fill of the minimum-area rectangle, sd 0.05: a disc fills 0.81 of it as
+    rendered, a rectangle 0.96, a capsule 0.89, a bottle 0.84, a crescent 0.60), and cues: a
+    darker inside for cups, bowls and boxes (a black one is lit inside instead), white details
+    for bottles' labels, notebooks' labels, markers' bands and medicine's band (on objects that
+    are not white themselves), a 4-px weave for cloth. Normalised to sum to 1.
     """
     L, S, fill = shape["long"], shape["short"], shape["fill"]
-    dark, white, tex, speck = (cues["dark_inside"], cues["white"], cues["texture"],
-                               cues["speckle"])
+    dark, white, weave = cues["dark_inside"], cues["white"], cues["weave"]
+    main = colors[0] if colors else ""
+    if main == "black":
+        dark = -dark
+    if main == "white":
+        white = 0.0  # a white thing's white says nothing of labels
     lls: dict[str, float] = {}
     for cls, (cl, cs, fam) in CLASSES.items():
         ll = -0.5 * ((math.log(L / cl) / 0.13) ** 2 + (math.log(S / cs) / 0.13) ** 2)
-        want = {"disc": 0.785, "rect": 0.95, "capsule": 0.90, "bottle": 0.88,
-                "banana": 0.55}[fam]
-        ll += -0.5 * ((fill - want) / 0.06) ** 2
-        if cls in ("cup", "bowl"):
-            ll += 2.0 * min(dark, 1.5) - 1.0
-        elif fam == "disc":
+        want = {"disc": 0.81, "rect": 0.96, "capsule": 0.89, "bottle": 0.84,
+                "banana": 0.60}[fam]
+        ll += -0.5 * ((fill - want) / 0.05) ** 2
+        if cls in ("cup", "bowl", "box"):
+            ll += 2.0 * min(dark, 1.0) - 0.6
+        elif fam in ("disc", "rect"):
             ll += -2.0 * max(dark - 0.25, 0.0)
         if cls in ("bottle", "marker", "medicine", "notebook"):
-            ll += 3.0 * min(white, 0.25) / 0.25 - 1.5
-        elif cls not in ("can",):
-            ll += -4.0 * max(white - 0.15, 0.0) / 0.25
+            ll += 3.0 * min(white, 0.06) / 0.06 - 2.0
+        elif cls != "can":
+            ll += -4.0 * max(white - 0.12, 0.0) / 0.25
         if cls == "cloth":
-            ll += 1.5 * (min(tex, 4.0) - 2.0)
-        if cls == "sponge":
-            ll += 6.0 * (min(speck, 0.2) - 0.05) / 0.1
-        if cls == "banana" and colors and colors[0] not in ("yellow", "green"):
+            ll += 3.0 * (min(weave, 0.5) - 0.15) / 0.2
+        if cls == "banana" and main not in ("yellow", "green"):
             ll -= 2.0
         lls[cls] = ll
     m = max(lls.values())
