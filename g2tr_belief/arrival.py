@@ -87,8 +87,9 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
     d = np.asarray(dense_frames, dtype=np.int64)
     if len(d) == 0:
         return {}
+    # seen at the end: in one of the last two detector frames (and within end_window_s)
     last = int(d[-1])
-    end_w = int(round(p.end_window_s * fps))
+    end_w = min(int(round(p.end_window_s * fps)), last - int(d[-3]) if len(d) >= 3 else 0)
     gap = int(round(p.max_gap_s * fps))
     out: dict[int, Arrival] = {}
     for tv in tracks:

@@ -398,6 +398,12 @@ def _shape_likelihood(seg: Segment, verb: str, floor: float) -> float:
     return max(floor, table.get(key, floor))
 
 
+#: Which kinds of partner can play the target role of a verb.
+_PARTNER_KINDS: dict[str, tuple[str, ...]] = {
+    "pour": ("beside",), "replace": ("replaced",),
+}
+
+
 def role_distribution(seg: Segment, verb: str | None, role: str,
                       eps: float = 0.02) -> dict[int, float]:
     """Which track plays ``role`` in the event ``seg``: track id -> probability.
@@ -407,12 +413,19 @@ def role_distribution(seg: Segment, verb: str | None, role: str,
     went *into* its partner, so for put_in the roles read the other way round. Mass ``eps`` stays
     with the other role's track, so a misread segment costs probability, not the answer.
     """
-    if role == "target" and seg.partners:
+    fits = verb is None or seg.partner_kind in _PARTNER_KINDS.get(verb, (seg.partner_kind,))
+    if role == "target" and seg.partners and fits:
         d = {k: (1 - eps) * v for k, v in seg.partners.items()}
         d[seg.track] = d.get(seg.track, 0.0) + eps
         return d
     if role == "target":
-        return {seg.track: 1.0} if verb in ("cover",) and seg.kind == "vanish" else {}
+        if verb in ("cover",) and seg.kind == "vanish":
+            return {seg.track: 1.0}
+        if verb == "pour":
+            # a receiver that was itself handled (lifted to the bottle, put back): the handled
+            # object may be the receiver, at a discount against a pour seen from the source
+            return {seg.track: 0.2}
+        return {}
     if verb == "cover" and seg.kind == "vanish" and seg.partners:
         # the cover event seen from the covered object: the cup that covered it is the object
         d = {k: (1 - eps) * v for k, v in seg.partners.items()}

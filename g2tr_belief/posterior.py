@@ -40,6 +40,7 @@ class PosteriorParams:
     ordinal_other: float = 0.05  # weight of a segment that is not the asked ordinal
     event_threshold: float = 0.45  # verb x role plausibility for a segment to count as an event
     same_box_iou: float = 0.9  # boxes this similar are one answer
+    same_event_s: float = 1.0  # events starting this close together are one interaction
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,15 +154,25 @@ def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[in
                 continue
             events.append(int(i))
         if events:
+            # events that start within a second of each other are one interaction (a hand puts
+            # two things down, or a detector sees one object as two): the ordinal counts
+            # interactions, and every event of the picked one is a candidate
+            groups: list[list[int]] = []
+            for e in events:
+                if groups and segs[e].start - segs[groups[-1][0]].start <= p.same_event_s * fps:
+                    groups[-1].append(e)
+                else:
+                    groups.append([e])
             k = query.ordinal
-            pick = events[k - 1] if 0 < k <= len(events) else events[-1] if k == -1 else None
+            pick = groups[k - 1] if 0 < k <= len(groups) else groups[-1] if k == -1 else None
             w = np.full(len(segs), math.log(p.ordinal_other))
             if pick is not None:
-                # the picked event and segments of the same track close to it
+                # the picked events and segments of the same tracks close to them
                 for i, s in enumerate(segs):
-                    ps = segs[pick]
-                    if i == pick or (s.track == ps.track and abs(s.start - ps.start) <= 2 * fps):
-                        w[i] = 0.0
+                    for e in pick:
+                        ps = segs[e]
+                        if i == e or (s.track == ps.track and abs(s.start - ps.start) <= 2 * fps):
+                            w[i] = 0.0
             lp = lp + w
     if time_ll is not None:
         lp = lp + np.array([interval_logmass(time_ll, s.start - pad, s.end + pad) for s in segs])
