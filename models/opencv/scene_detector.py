@@ -546,7 +546,7 @@ def phrase_words(phrase: str) -> tuple[str | None, tuple[str, ...]]:
     cls = None
     colours: list[str] = []
     for w in words:
-        base = w[:-1] if w.endswith("s") and w[:-1] in CLASSES else w
+        base = w[:-1] if w.endswith("s") and (w[:-1] in CLASSES or w[:-1] in _SYNONYMS) else w
         if base in ("gray", "grey"):
             colours.append("grey")
             continue
