@@ -32,7 +32,7 @@ from .hands import HandFrame, detect_hands
 from .objects import ObjectBlob, describe, object_mask, split_regions
 from .stable import stable_objects
 from .table import fit_wood, object_evidence, table_region, to_lab
-from .video import Clip, read_video
+from .video import Clip, probe_fps, read_video
 
 __all__ = ["observe_video", "observe_clip", "Perception", "Interaction", "OBJECT_SOURCE",
            "HAND_SOURCE"]
@@ -203,8 +203,12 @@ def _per_frame_objects(norm: NDArray[np.uint8], labs: Sequence[NDArray[np.float3
     return objects
 
 
+#: Processed frames per second when ``observe_video`` picks the stride itself.
+AUTO_RATE_HZ = 7.5
+
+
 def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None = None,
-                  stride: int = 1) -> tuple[VideoInfo, list[Detections]]:
+                  stride: int | None = None) -> tuple[VideoInfo, list[Detections]]:
     """Observe a video file with the OpenCV models.
 
     Parameters
@@ -213,8 +217,11 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
         The video (``.mp4``/``.avi``).
     rng : numpy.random.Generator, optional
         Unused: the perception is deterministic; accepted for the models' common signature.
-    stride : int
-        Process every ``stride``-th frame (plus the last one).
+    stride : int, optional
+        Process every ``stride``-th frame (plus the last one). Default: about
+        :data:`AUTO_RATE_HZ` processed frames per second, ``max(1, round(fps / 7.5))`` (4 at
+        30 fps), which keeps the 22 real clips of the development split near a minute and a half
+        on one core.
 
     Returns
     -------
@@ -235,6 +242,8 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
         When the file cannot be read (missing, not a video, truncated).
     """
     del rng
+    if stride is None:
+        stride = max(1, round(probe_fps(path) / AUTO_RATE_HZ))
     clip = read_video(path, stride=stride)
     per = observe_clip(clip)
     return to_records(per)

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["VideoReadError", "Clip", "read_video"]
+__all__ = ["VideoReadError", "Clip", "read_video", "probe_fps"]
 
 
 class VideoReadError(ValueError):
@@ -66,6 +66,29 @@ class Clip:
         b[:, [0, 2]] = np.clip(b[:, [0, 2]], 0, w)
         b[:, [1, 3]] = np.clip(b[:, [1, 3]], 0, h)
         return b
+
+
+def probe_fps(path: str | os.PathLike[str]) -> float:
+    """The frame rate (frames/s) a video file declares.
+
+    Raises
+    ------
+    VideoReadError
+        If the file is missing, cannot be opened, or declares no valid rate.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise VideoReadError(p, "no such file")
+    cap = cv2.VideoCapture(str(p))
+    try:
+        if not cap.isOpened():
+            raise VideoReadError(p, "cannot be opened as a video (unknown or damaged container)")
+        fps = float(cap.get(cv2.CAP_PROP_FPS))
+    finally:
+        cap.release()
+    if not np.isfinite(fps) or fps <= 0:
+        raise VideoReadError(p, f"invalid frame rate {fps!r}")
+    return fps
 
 
 def read_video(path: str | os.PathLike[str], *, max_width: int = 640, stride: int = 1,

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from models.opencv import (VideoReadError, color_names, detect_hands, fit_wood, object_evidence,
-                           observe_clip, read_video, table_region, to_lab, to_records)
+                           observe_clip, observe_video, read_video, table_region, to_lab,
+                           to_records)
 from models.opencv.objects import describe, object_mask, split_regions
 from models.opencv.video import Clip
 
@@ -239,3 +240,18 @@ def test_object_under_a_hand_is_carried_as_occluded(rng):
     assert all(len(g) == 1 for g in got)
     assert len({g[0].ident for g in got}) == 1 and len({g[0].box for g in got}) == 1
     assert [g[0].occluded for g in got] == [6 <= t < 9 for t in range(16)]
+
+
+def test_observe_video_default_stride_follows_the_frame_rate(tmp_path, rng):
+    """30 fps -> every 4th frame (about 7.5 processed frames per second) plus the last one."""
+    p = tmp_path / "c.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 30, (W, H))
+    for _ in range(10):
+        vw.write(draw_objects(wood_frame(rng), ["green"]))
+    vw.release()
+    info, recs = observe_video(p)
+    assert info.fps == 30.0 and info.n_frames == 10
+    frames = [r.frame for r in recs if r.source == "opencv-objects"]
+    assert frames == [0, 4, 8, 9]
+    _, recs1 = observe_video(p, stride=3)
+    assert [r.frame for r in recs1 if r.source == "opencv-objects"] == [0, 3, 6, 9]
