@@ -80,3 +80,29 @@ def test_simulated_model_time_matches_the_papers_runtime(scene_dirs):
 def _no_extras():
     from models.simulated import SimulatedConfig
     return SimulatedConfig(dense=False, dtvg=False)
+
+
+@pytest.mark.slow
+def test_opencv_over_the_rendered_library(tmp_path):
+    """The opencv source on every library scene, rendered, with truth.json moved away while it
+    runs: every log validates, and the belief answers at least 80% of the queries with
+    IoU >= 0.7 (the issue's done-when; about 60 s on 2 cores, hence slow)."""
+    import json
+
+    import scenes
+    from experiments.library_eval import iou_inclusive
+    from g2tr_belief import Belief
+
+    right = n = 0
+    for p in scenes.library_scenes():
+        d = scenes.render(p, tmp_path / p.name.replace(".scene.json", ""))
+        truth = json.loads((d / "truth.json").read_text())
+        (d / "truth.json").rename(tmp_path / f"{d.name}.truth.json")
+        for i, q in enumerate(truth["queries"]):
+            log = read_log(observe(d, "opencv", i))
+            assert log.video.n_frames == truth["n_frames"]
+            out = Belief.from_log(log, video_path=str(d / "video.mp4")).posterior(
+                q["instruction"]).to_dict()
+            right += iou_inclusive(out["box"], q["answer_box"]) >= 0.7
+            n += 1
+    assert n >= 20 and right >= 0.8 * n, f"{right}/{n}"
