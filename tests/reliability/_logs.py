@@ -13,8 +13,8 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from g2tr_belief.observations import (
-    ClassAnswer,
     Choice,
+    ClassAnswer,
     Detections,
     EventTime,
     Observation,

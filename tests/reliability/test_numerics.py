@@ -10,8 +10,14 @@ import numpy as np
 import pytest
 
 from g2tr_belief import Belief
-from g2tr_belief.likelihoods import Cards, ChoiceCard, EventTimeCard, choice_loglik, \
-    event_time_loglik, label_loglik
+from g2tr_belief.likelihoods import (
+    Cards,
+    ChoiceCard,
+    EventTimeCard,
+    choice_loglik,
+    event_time_loglik,
+    label_loglik,
+)
 from g2tr_belief.observations import ObservationLog
 from g2tr_belief.tracking import MultiObjectTracker
 

@@ -28,7 +28,7 @@ def test_one_hour_soak_with_faults() -> None:
     video = VideoInfo(source="video", fps=FPS, size=(int(W), int(H)), n_frames=FRAMES)
     b = Belief(video)
     # model answers arriving now and then: event times (some far off), choices on the detections
-    for k in range(12):
+    for _ in range(12):
         b.observe(EventTime(source="cogvlm2", question="when is the move happening?",
                             seconds=float(rng.uniform(0, FRAMES / FPS - 1))))
     tracemalloc.start()
