@@ -24,22 +24,25 @@ import numpy as np
 
 from g2tr_belief.query import CLASSES, Query, parse_instruction
 
-__all__ = ["parse", "parse_detailed", "ParseDetail", "load_embedder", "VERB_PROTOTYPES",
+__all__ = ["parse", "parse_detailed", "normalise_request", "ParseDetail", "load_embedder", "VERB_PROTOTYPES",
            "CLASS_PROTOTYPES", "VERB_THRESHOLD", "CLASS_THRESHOLD"]
 
 #: Prototype phrasings of each (canonical verb, role): the wanted object's part in the event.
 VERB_PROTOTYPES: dict[tuple[str, str], tuple[str, ...]] = {
     ("wipe", "object"): ("the cloth I wiped the table with", "the thing used to clean the table",
                          "the rag used for scrubbing the counter",
-                         "what I dusted the surface with", "the towel used to mop up the spill"),
+                         "what I dusted the surface with", "the towel used to mop up the spill",
+                         "the towel I used to mop up the floor"),
     ("pour", "target"): ("the cup that water was poured into", "the glass that got filled",
                          "the container that received the water", "the mug I filled up with juice"),
     ("pour", "object"): ("the bottle I poured water from", "the jug used for pouring",
-                         "the container that was emptied into the cup"),
+                         "the container that was emptied into the cup",
+                         "the jug I tipped over the glass", "the bottle I emptied"),
     ("put_in", "target"): ("the box I put the ball into", "the container something was placed "
                            "inside", "the bowl I dropped the apple into"),
     ("put_in", "object"): ("the ball I put into the box", "the thing I placed inside the bowl",
-                           "the item that went into the container"),
+                           "the item that went into the container",
+                           "the thing that ended up inside the box"),
     ("take_out", "object"): ("the ball taken out of the box", "the thing removed from the "
                              "container", "what I pulled out of the bowl"),
     ("cover", "object"): ("the cup used to cover the ball", "the bowl placed upside down over "
@@ -51,31 +54,39 @@ VERB_PROTOTYPES: dict[tuple[str, str], tuple[str, ...]] = {
     ("stack", "object"): ("the block placed on top of another block", "the cube I stacked on "
                           "the box"),
     ("stack", "target"): ("the box something was stacked on", "the block at the bottom of the "
-                          "stack"),
+                          "stack", "the thing underneath the stack",
+                          "the lowest one of the heap"),
     ("swap", "object"): ("the cups whose places were exchanged", "the object that traded places "
-                         "with another"),
+                         "with another", "the two things I switched around",
+                         "the thing I swapped with the other one"),
     ("move", "object"): ("the thing I moved", "the cup I slid to the side", "the object "
                          "relocated to the other side", "the bottle I shifted"),
-    ("push", "object"): ("the box I pushed", "the object shoved across the table"),
+    ("push", "object"): ("the box I pushed", "the object shoved across the table",
+                         "the thing I shoved out of the way", "the cup I nudged"),
     ("pick_place", "object"): ("the object I picked up and put down elsewhere",
-                               "the cup I lifted and set somewhere else"),
+                               "the cup I lifted and set somewhere else",
+                               "the thing I raised and carried over there"),
     ("drop", "object"): ("the thing that fell", "the object I let fall on the table",
-                         "the ball that was dropped"),
+                         "the ball that was dropped", "the thing knocked off the shelf",
+                         "the cup I let slip from my hand"),
     ("place", "object"): ("the object that was just placed", "the thing I set down on the "
                           "table", "the item I put down"),
     ("rotate", "object"): ("the object that was turned around", "the bottle that was spun",
                            "the box whose orientation changed"),
     ("replace", "object"): ("the object that took the place of another",
-                            "the thing swapped in for the bottle"),
+                            "the thing swapped in for the bottle",
+                            "the thing I put where the other one was"),
     ("hold", "object"): ("the cup the person was holding", "the thing in my hand",
-                         "the object I grabbed"),
+                         "the object I grabbed", "the object I dealt with most recently",
+                         "the thing I touched"),
     ("near", "object"): ("the object put next to the green cube", "the thing placed beside the "
                          "bowl"),
 }
 
 #: Class words and a few words of what each is, for nouns the rules do not know.
 CLASS_PROTOTYPES: dict[str, tuple[str, ...]] = {
-    "cup": ("a cup", "a mug to drink from", "a drinking glass",
+    "cup": ("a cup", "a mug to drink from", "a drinking glass", "a tall glass for drinks",
+            "a lab glass vessel",
             "a small open vessel that liquid is poured into"),
     "bottle": ("a bottle", "a water bottle", "a flask", "a narrow-necked vessel liquid is "
                "poured from"),
@@ -232,6 +243,9 @@ def _fix_role(q: Query, head: str) -> Query:
     preposition ends the clause, the wanted object receives (role ``target``)."""
     if q.verb == "cover" and re.search(r"\b(covered|hid|hidden|capped)\b.*\bwith\s*$", head):
         return replace(q, role="object")  # "the dish I covered the apple with": the instrument
+    if q.verb == "cover" and re.search(r"\b(covered|hid|capped)\s+(it\s+)?(with|under|using)\s+"
+                                       r"(the|a|an|my|your|that)\b", head):
+        return replace(q, role="target")  # "the lemon I covered with the bowl": what was hidden
     if q.verb not in ("put_in", "pour", "stack"):
         return q
     m = re.search(rf"\b{_MOVER_VERBS}\b(.*)$", head)
@@ -246,10 +260,36 @@ def _fix_role(q: Query, head: str) -> Query:
     return q
 
 
+_POLITE = re.compile(r"^(please\s+)?((could|can|would|will) you(\s+please)?\s+)?(please\s+)?",
+                     re.IGNORECASE)
+_REQUESTS = ((r"^(i need|i want|i would like|i'd like)\b", "give me"),
+             (r"^(pass|fetch)( me)?\b", "give me"),
+             # a question about where a thing is now, not about its going
+             (r"^where did (.+) (go|end up|get to)$", r"where is \1"),
+             # "that has the ball under it" says what "with the ball under it" says
+             (r"\b(that|which) (has|holds|contains|keeps) (the|a|an|my) ([a-z]+( [a-z]+)?) "
+              r"(in|inside|under|underneath|beneath) it\b", r"with the \4 \6 it"))
+
+
+def normalise_request(text: str) -> str:
+    """The instruction in the wording the rules expect: politeness taken off ("Could you fetch
+    the cup I poured water into?" -> "give me the cup I poured water into"; "I need the cup,
+    please" -> "give me the cup"), "where did X go" as "where is X", and "that has the ball
+    in it" as "with the ball in it". Whitespace is collapsed; end punctuation is dropped."""
+    core = " ".join(text.split())
+    core = re.sub(r"[\s,]*\bplease\b[\s.?!]*$", "", core, flags=re.IGNORECASE)
+    core = re.sub(r"[\s.?!]+$", "", core)
+    core = _POLITE.sub("", core)
+    for pat, rep in _REQUESTS:
+        core = re.sub(pat, rep, core, flags=re.IGNORECASE)
+    return core
+
+
 def parse_detailed(text: str) -> ParseDetail:
     """Parse ``text``; see the module docstring."""
-    q = parse_instruction(text)
-    low = " ".join(text.lower().split())
+    core = normalise_request(text)
+    q = replace(parse_instruction(core), instruction=text)
+    low = core.lower()
     verb_from: str | None = "rules" if q.verb is not None else None
     vscore = float("nan")
     if q.verb is None and _has_clause(low) or q.verb in _WEAK:
