@@ -255,6 +255,30 @@ def _peak_mb_ours(stream: Stream) -> float:
     return peak / 2**20
 
 
+def _belief_figures(stream: Stream, repeats: int) -> dict[str, Any]:
+    """The whole belief on the same stream: frames per second of ``Belief.advance`` (records in,
+    tracker, colour and hand bookkeeping) and the median time of one ``posterior`` query (track
+    views, stitching, arrivals, segments, containment, identity, answer), in ms."""
+    from g2tr_belief import Belief, Detections, VideoInfo
+
+    n = len(stream.boxes)
+    video = VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)), n_frames=n)
+    recs = [Detections(source="bench", frame=f, boxes=b, scores=sc, labels=("cup",) * len(b))
+            for f, (b, sc) in enumerate(zip(stream.boxes, stream.scores))]
+    fps, query = [], []
+    for _ in range(repeats):
+        b = Belief(video)
+        b.feed(recs)
+        t0 = time.perf_counter()
+        b.advance()
+        fps.append(n / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        b.posterior("give me the cup I moved last")
+        query.append(1000.0 * (time.perf_counter() - t0))
+    return {"query_ms": round(statistics.median(query), 2),
+            "belief_fps": round(statistics.median(fps), 1)}
+
+
 def run_bench(objects: int = 10, frames: int = 2000, seed: int = 0, repeats: int = 3,
               peers: bool = True) -> dict[str, Any]:
     """Time our tracker and the peers on one seeded stream.
@@ -289,6 +313,7 @@ def run_bench(objects: int = 10, frames: int = 2000, seed: int = 0, repeats: int
         "peers": {}, "quality": ours["quality"], "fps_runs": ours["fps_runs"],
         "seed": seed, "repeats": repeats,
     }
+    result.update(_belief_figures(stream, repeats))
     if peers:
         result["peers"]["bytetrack"] = _measure(_run_bytetrack, stream, repeats)
         result["peers"]["norfair"] = _measure(_run_norfair, stream, repeats)

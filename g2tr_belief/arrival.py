@@ -5,7 +5,7 @@ it under a hand: a broken track looks like an object "appearing" mid-video. This
 question that needs no identity through time: for an object seen at the end, with box ``B``,
 since when has *something of its size* been detected at ``B``? A frame counts as "there" when a
 detection overlaps ``B`` well (IoU), or when detections lying inside ``B`` (its parts) cover most
-of it; frames where a hand covers ``B`` say nothing. The start of the final unbroken run of
+of it (overlaps summed); frames where hands cover ``B`` say nothing. The start of the final unbroken run of
 "there" frames is the object's **arrival**; an arrival well after the video began is a placing
 (or a move ending there), wherever the tracks broke.
 
@@ -47,19 +47,11 @@ class Arrival:
     present: NDArray[np.bool_]
 
 
-def _covered_share(box: NDArray[np.float64], others: NDArray[np.float64]) -> float:
-    """Share of ``box``'s area covered by the union of ``others`` (rasterised on a coarse grid)."""
-    if len(others) == 0:
-        return 0.0
-    x1, y1, x2, y2 = box
-    n = 16
-    xs = x1 + (np.arange(n) + 0.5) * (x2 - x1) / n
-    ys = y1 + (np.arange(n) + 0.5) * (y2 - y1) / n
-    gx, gy = np.meshgrid(xs, ys)
-    inside = np.zeros(gx.shape, dtype=bool)
-    for o in others:
-        inside |= (gx >= o[0]) & (gx <= o[2]) & (gy >= o[1]) & (gy <= o[3])
-    return float(inside.mean())
+def _intersection(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Area of each row of ``a`` (N, 4) inside ``box``, px^2."""
+    iw = np.clip(np.minimum(a[:, 2], box[2]) - np.maximum(a[:, 0], box[0]), 0, None)
+    ih = np.clip(np.minimum(a[:, 3], box[3]) - np.maximum(a[:, 1], box[1]), 0, None)
+    return iw * ih
 
 
 def _inside_share(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -91,27 +83,41 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
     last = int(d[-1])
     end_w = min(int(round(p.end_window_s * fps)), last - int(d[-3]) if len(d) >= 3 else 0)
     gap = int(round(p.max_gap_s * fps))
+    # every box of every detector frame in one array, with the index of its frame in ``d``
+    def flat(m: Mapping[int, NDArray[np.float64]] | None) -> tuple[NDArray[np.float64],
+                                                                    NDArray[np.int64]]:
+        rows, idx = [], []
+        for i, f in enumerate(d):
+            b = None if m is None else m.get(int(f))
+            if b is not None and len(b):
+                rows.append(np.asarray(b, dtype=np.float64).reshape(-1, 4))
+                idx.append(np.full(len(rows[-1]), i))
+        if not rows:
+            return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+        return np.concatenate(rows), np.concatenate(idx)
+
+    det_b, det_i = flat(frame_boxes)
+    hand_b, hand_i = flat(hands)
     out: dict[int, Arrival] = {}
     for tv in tracks:
         if tv.n_seen == 0 or tv.last_seen < last - end_w:
             continue
         box = tv.box_at(tv.last_seen)
         assert box is not None
+        area = max(float((box[2] - box[0]) * (box[3] - box[1])), 1e-9)
+        # a hand over the place hides it: those frames are no evidence (sum of overlaps)
+        cover_h = np.zeros(len(d))
+        if len(hand_b):
+            np.add.at(cover_h, hand_i, _intersection(hand_b, box) / area)
+        unknown = cover_h >= p.hand_cover
         present = np.zeros(len(d), dtype=bool)
-        unknown = np.zeros(len(d), dtype=bool)
-        for i, f in enumerate(d):
-            hb = None if hands is None else hands.get(int(f))
-            if hb is not None and len(hb) and _covered_share(box, hb) >= p.hand_cover:
-                unknown[i] = True
-                continue
-            fb = frame_boxes.get(int(f))
-            if fb is None or len(fb) == 0:
-                continue
-            if iou_matrix(box[None], fb)[0].max() >= p.min_iou:
-                present[i] = True
-                continue
-            parts = fb[_inside_share(fb, box) >= p.part_inside]
-            present[i] = _covered_share(box, parts) >= p.part_cover
+        if len(det_b):
+            best = np.zeros(len(d))
+            np.maximum.at(best, det_i, iou_matrix(box[None], det_b)[0])
+            part = _inside_share(det_b, box) >= p.part_inside
+            cover = np.zeros(len(d))
+            np.add.at(cover, det_i[part], _intersection(det_b[part], box) / area)
+            present = ((best >= p.min_iou) | (cover >= p.part_cover)) & ~unknown
         # walk back from the end: the run of present frames continues through hands and through
         # absences shorter than the gap
         start: int | None = None

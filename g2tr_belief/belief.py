@@ -47,7 +47,7 @@ from .observations import (
     record_from_dict,
 )
 from .posterior import Posterior, PosteriorParams, answer_query
-from .stitching import StitchParams, stitch_tracks
+from .stitching import StitchParams, split_jumps, stitch_tracks
 from .query import COLOURS, Query, parse_instruction
 from .tracking.association import iou_matrix
 from .tracking.tracker import MultiObjectTracker, TrackerParams
@@ -57,6 +57,7 @@ __all__ = ["Belief", "BeliefParams", "CheckpointError", "HAND_LABELS"]
 #: Detection labels that are people, not objects: hand evidence, never candidates.
 HAND_LABELS = frozenset({"hand", "arm", "person", "hands"})
 CHECKPOINT_FORMAT = "g2tr-belief-checkpoint/1"
+_EXTERNAL_RUN_BASE = 1_000_000  # run ids of detectors' own object ids, apart from track runs
 
 
 class CheckpointError(ValueError):
@@ -127,6 +128,7 @@ class Belief:
         self._n_records = 0
         self._saw_hand_detector = False
         self._frame_boxes: dict[int, NDArray[np.float64]] = {}
+        self._ext_runs: dict[str, int] = {}
 
     # ------------------------------------------------------------------ input
     @classmethod
@@ -204,6 +206,7 @@ class Belief:
                 continue
             ext_col = det.extra.get("colors")
             ext_app = det.extra.get("appearance")
+            ext_ids = det.extra.get("ids")
             for i in range(len(det.boxes)):
                 cls_word, col = _split_label(det.labels[i])
                 if cls_word in HAND_LABELS:
@@ -221,7 +224,7 @@ class Belief:
                 scores.append(float(det.scores[i]))
                 labels.append(cls_word)
                 colors.append(col)
-                runs.append(-1)
+                runs.append(self._external_run(det.source, ext_ids, i))
         for r in recs:
             if not isinstance(r, _RunBox):
                 continue
@@ -266,6 +269,20 @@ class Belief:
             for rank, name in enumerate(names):  # a second colour word counts half
                 c[name] = c.get(name, 0.0) + (1.0 if rank == 0 else 0.5)
 
+    def _external_run(self, source: str, ids: Any, i: int) -> int:
+        """A detector that keeps its own object ids (extra key ``ids``, -1 for none) says which
+        boxes are one object, like a tracker run: map ``(source, id)`` to a run of the tracker."""
+        if not isinstance(ids, list) or i >= len(ids):
+            return -1
+        v = ids[i]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            return -1
+        key = f"{source}:{v}"
+        run = self._ext_runs.get(key)
+        if run is None:
+            run = self._ext_runs[key] = _EXTERNAL_RUN_BASE + len(self._ext_runs)
+        return run
+
     @property
     def _hand_source(self) -> bool:
         return bool(self._hands) or self._saw_hand_detector
@@ -292,6 +309,14 @@ class Belief:
                                  class_logp=self.tracker.class_logp(tid),
                                  colors={k: v / tot for k, v in cols.items()} if tot else {}))
         if self.params.stitch:
+            # tracker hand-overs first (a track jumping between objects), then fragments joined
+            next_id = max((v.id for v in out), default=-1) + 1
+            pieces: list[TrackView] = []
+            for v in out:
+                parts = split_jumps(v, self.video.fps, self.params.stitching, next_id)
+                next_id += len(parts) - 1
+                pieces.extend(parts)
+            out = [v for v in pieces if v.n_seen >= self.params.min_track_seen]
             out, _ = stitch_tracks(out, self.params.stitching)
         return out
 
@@ -451,6 +476,7 @@ class Belief:
             "n_records": self._n_records,
             "saw_hand_detector": self._saw_hand_detector,
             "frame_boxes": {str(k): v.tolist() for k, v in self._frame_boxes.items()},
+            "external_runs": dict(self._ext_runs),
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -545,6 +571,7 @@ class Belief:
         b._saw_hand_detector = bool(d.get("saw_hand_detector", False))
         b._frame_boxes = {int(k): np.array(v, dtype=np.float64).reshape(-1, 4)
                           for k, v in d.get("frame_boxes", {}).items()}
+        b._ext_runs = {str(k): int(v) for k, v in d.get("external_runs", {}).items()}
         return b
 
 

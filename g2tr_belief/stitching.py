@@ -18,7 +18,7 @@ import numpy as np
 
 from .history import TrackView, box_centre, box_size
 
-__all__ = ["StitchParams", "stitch_tracks", "merge_views"]
+__all__ = ["StitchParams", "stitch_tracks", "merge_views", "split_jumps"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -26,6 +26,37 @@ class StitchParams:
     max_shared_frames: int = 1  # seen together in more frames than this: two objects
     max_gap_size: float = 1.0  # centre distance at hand-over, in object sizes
     min_class_similarity: float = 0.3
+    max_jump_sizes: float = 2.5  # between two sightings close in time, a longer jump is two objects
+    jump_window_s: float = 0.5
+
+
+def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
+                next_id: int = 0) -> list[TrackView]:
+    """Split a track where it jumps farther than ``max_jump_sizes`` object sizes between two
+    sightings less than ``jump_window_s`` apart: a tracker that handed one object's track to
+    another, not an object that flew. The first piece keeps the id; the others get ``next_id``,
+    ``next_id + 1``, ..."""
+    p = params or StitchParams()
+    f, b = tv.seen_frames, tv.seen_boxes
+    if len(f) < 2:
+        return [tv]
+    c = box_centre(b)
+    size = np.sqrt(np.prod(box_size(b), axis=1))
+    step = np.linalg.norm(np.diff(c, axis=0), axis=1) / np.maximum(
+        np.minimum(size[1:], size[:-1]), 1.0)
+    cut = np.flatnonzero((step > p.max_jump_sizes) & (np.diff(f) <= p.jump_window_s * fps))
+    if len(cut) == 0:
+        return [tv]
+    edges = [int(tv.frames[0])] + [int(f[k + 1]) for k in cut] + [int(tv.frames[-1]) + 1]
+    out = []
+    for n, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+        m = (tv.frames >= lo) & (tv.frames < hi)
+        if not m.any() or not tv.seen[m].any():
+            continue
+        out.append(TrackView(id=tv.id if n == 0 else next_id + n - 1, frames=tv.frames[m],
+                             boxes=tv.boxes[m], seen=tv.seen[m], class_logp=tv.class_logp,
+                             colors=tv.colors))
+    return out
 
 
 def _class_sim(a: TrackView, b: TrackView) -> float:
