@@ -2,6 +2,11 @@
 faults, through the whole belief, checking covariance health and memory at the end.
 
 Run: ``python -m pytest tests/reliability/test_soak.py -m slow -s`` (prints the figures).
+
+Measured 2026-12-14 (2 shared cores, a fuzzer on the other): 36 000 frames, 34 850 detection
+records; stepping 629 s under tracemalloc (57 frames/s), the final query 57.5 s; 69 live tracks,
+smallest covariance eigenvalue 4.3e-4; traced memory 6.6 MB at 15 min, 12.8 MB at 30 min, 25.1 MB
+at 60 min (peak 26.5 MB), 685 B/frame over the last 30 min (linear: the per-frame history).
 """
 
 from __future__ import annotations
