@@ -261,23 +261,45 @@ def containment_graph(holders: Mapping[int, HolderBelief], min_p: float = 0.01) 
 
 
 def carrier_distribution(track: int, holders: Mapping[int, HolderBelief],
-                         _depth: int = 0, _path: frozenset[int] = frozenset()) -> dict[int | str, float]:
+                         cache: dict[int, dict[int | str, float]] | None = None,
+                         _path: frozenset[int] = frozenset(),
+                         min_p: float = 1e-4, _mass: float = 1.0) -> dict[int | str, float]:
     """Distribution of the carrier of ``track`` at the end: track id (whose box answers), or
-    :data:`GONE`. ``IN_PLACE`` resolves to the track itself (its last box answers)."""
-    if track in _path or _depth > 8:
+    :data:`GONE`. ``IN_PLACE`` resolves to the track itself (its last box answers).
+
+    The holder graph may hold cycles (two hypotheses pointing at each other); an edge that
+    closes one answers with the track it starts from. Pass one ``cache`` to many calls on the
+    same holders: each track is resolved once. Branches whose probability along the path falls
+    under ``min_p`` are dropped (and the rest renormalised), which bounds the work by the number
+    of chains with at least that mass, whatever the depth.
+    """
+    if cache is not None and track in cache:
+        return cache[track]
+    if track in _path:
         return {track: 1.0}
     hb = holders.get(track)
     if hb is None:
         return {track: 1.0}
     out: dict[int | str, float] = {}
+    cyclic = False
     for h in hb.hypotheses:
+        if _mass * h.p < min_p:
+            continue
         if h.holder == GONE:
             out[GONE] = out.get(GONE, 0.0) + h.p
         elif h.holder == IN_PLACE:
             out[track] = out.get(track, 0.0) + h.p
         else:
             assert isinstance(h.holder, int)
-            for c, q in carrier_distribution(h.holder, holders, _depth + 1,
-                                             _path | {track}).items():
+            if h.holder in _path or h.holder == track:
+                cyclic = True
+            sub = carrier_distribution(h.holder, holders, None, _path | {track}, min_p,
+                                       _mass * h.p)
+            for c, q in sub.items():
                 out[c] = out.get(c, 0.0) + h.p * q
+    z = sum(out.values())
+    if z > 0:
+        out = {k: v / z for k, v in out.items()}
+    if cache is not None and not cyclic and not _path:
+        cache[track] = out
     return out

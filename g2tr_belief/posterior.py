@@ -118,10 +118,11 @@ def _contains_loglik(ref: str, tracks: Sequence[TrackView],
     fit = fit / fit.sum()
     mass = np.zeros(len(ids))
     index = {k: i for i, k in enumerate(ids)}
+    cache: dict[int, dict[int | str, float]] = {}
     for i, tv in enumerate(tracks):
         if fit[i] <= 0:
             continue
-        for c, q in carrier_distribution(tv.id, holders).items():
+        for c, q in carrier_distribution(tv.id, holders, cache).items():
             if isinstance(c, int) and c in index and c != tv.id:
                 mass[index[c]] += fit[i] * q
     return np.log(eps + mass)
@@ -303,11 +304,12 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp)}
     # carriers at the answer frame, and mass over coinciding boxes
     groups: list[dict[str, object]] = []
+    carriers: dict[int, dict[int | str, float]] = {}
     for k in ids:
         pk = target_p.get(k, 0.0)
         if pk <= 0:
             continue
-        for c, q in carrier_distribution(k, holders).items():
+        for c, q in carrier_distribution(k, holders, carriers).items():
             mass = pk * q
             if mass <= 0:
                 continue
