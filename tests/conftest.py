@@ -13,7 +13,7 @@ def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def shared_dir() -> Path:
     if not SHARED.exists():
         pytest.skip("../shared not present")
