@@ -45,10 +45,51 @@ def skin_mask(frame: NDArray[np.uint8]) -> NDArray[np.bool_]:
     return (cr >= 138) & (cr <= 180) & (cb >= 77) & (cb <= 130) & (y > 40)
 
 
+def _cut_necks(fg: NDArray[np.uint8], live: NDArray[np.bool_], neck_px: int,
+               live_max: float = 0.05) -> NDArray[np.uint8]:
+    """Foreground (h, w) uint8 0/1 with still objects hanging on an arm by a thin neck cut off.
+
+    The cores (``fg`` opened with a ``neck_px`` disc) that touch the image border are the arms;
+    an arm is its core grown back by ``neck_px // 2 + 2`` px within ``fg`` (fingers, edges). A
+    core not touching the border whose pixels are hardly ``live`` (skin-coloured or moving: at
+    most ``live_max`` of them) is a still object that a thin strip of changed pixels (a shadow,
+    the gap to the fingers that just let go) joined to the arm: it is cut one pixel apart from
+    the grown arm, so it becomes its own component. Live cores (a hand that the sleeve's
+    fragmented change mask joins to the border only thinly) stay joined.
+    """
+    if neck_px < 3 or not fg.any():
+        return fg
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (neck_px, neck_px))
+    core = cv2.morphologyEx(fg, cv2.MORPH_OPEN, k)
+    n, lab, st, _ = cv2.connectedComponentsWithStats(core, connectivity=8)
+    if n <= 2:
+        return fg
+    h, w = fg.shape
+    x, y, bw, bh, area = st[:, 0], st[:, 1], st[:, 2], st[:, 3], st[:, 4]
+    border = (x == 0) | (y == 0) | (x + bw >= w) | (y + bh >= h)
+    border[0] = False
+    live_n = np.bincount(lab[live], minlength=n)
+    still = ~border & (live_n <= live_max * np.maximum(area, 1))
+    still[0] = False
+    if not border.any() or not still.any():
+        return fg
+    cut = still[lab]
+    g = 2 * (neck_px // 2 + 2) + 1
+    arm = cv2.dilate((border[lab] | (~still[lab] & (lab > 0))).astype(np.uint8),
+                     cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (g, g))).astype(bool) & (fg > 0)
+    arm &= ~cut
+    sep = cv2.dilate(arm.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    rest = (fg > 0) & ~arm
+    # everything of fg that is not the grown arm keeps its pixels, one pixel apart from it, and
+    # still cores are never arm
+    out = arm | (rest & ~sep)
+    return out.astype(np.uint8)
+
+
 def detect_hands(change: NDArray[np.float32], frame: NDArray[np.uint8],
                  table: NDArray[np.bool_], motion: NDArray[np.bool_] | None = None, *,
                  threshold: float = 1.0, min_area: int = 150,
-                 min_table_area: int = 80) -> HandFrame:
+                 min_table_area: int = 80, neck_px: int = 9) -> HandFrame:
     """Arm mask and hand boxes of one frame.
 
     Parameters
@@ -65,13 +106,18 @@ def detect_hands(change: NDArray[np.float32], frame: NDArray[np.uint8],
         Change evidence above which a pixel is foreground.
     min_area, min_table_area : int
         Smallest arm component, and smallest part of it on the table to call a hand (px).
+    neck_px : int
+        A still, not skin-coloured region joined to a border component only through a neck
+        narrower than this (px; a thin shadow, the strip between a released object and the
+        fingers) is not part of the arm (:func:`_cut_necks`; 0 switches it off).
     """
     h, w = change.shape
     fg = (cv2.medianBlur(change, 5) >= threshold).astype(np.uint8)
     fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
+    skin = skin_mask(frame)
+    fg = _cut_necks(fg, skin if motion is None else skin | motion, neck_px)
     n, lab, st, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
     arm = np.zeros((h, w), dtype=bool)
-    skin = skin_mask(frame)
     boxes: list[list[float]] = []
     scores: list[float] = []
     for k in range(1, n):

@@ -24,8 +24,9 @@ Segmenting every frame on its own makes boxes flicker, split and merge from one 
    its picture still fits) is that object: it gets its identity and box back, and the frames
    between are filled with it, ``occluded`` (a hand hid it without the arm mask knowing).
 
-Proposals never confirmed are reported only in the clip's last frame (identity -1): nothing
-later can confirm them, and the last frame is what a question is answered on.
+At the clip's end nothing later can confirm a proposal, and an arm may still be near what was
+just put down: a last-frame proposal found, unchanged, in the frames just before it is an object
+with an identity over that run; one seen only in the last frame is reported there (identity -1).
 """
 
 from __future__ import annotations
@@ -146,13 +147,52 @@ def _refit(lab: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg, tab
     return blobs[0] if blobs else None
 
 
+def _confirm_at_end(out: list[list[ObjectBlob]], hist: Sequence[Sequence[_Proposal]],
+                    pending: Sequence[_Proposal], labs: Sequence[NDArray[np.float32]],
+                    next_id: int, end_iou: float) -> int:
+    """Report the last frame's unconfirmed proposals; those seen unchanged in the frames before.
+
+    Nothing after the last frame can confirm a proposal, and an arm still near an object put
+    down just before the end never lets it be promoted. A last-frame proposal that the frames
+    before it proposed too (mask IoU >= ``end_iou`` with the next frame's, its pixels unchanged
+    between them), back to where that run breaks, is one object: it gets an identity and is
+    reported in all those frames with the last frame's box. One seen only in the last frame is
+    reported there alone, identity -1. Appends to ``out`` in place; returns the next free id.
+    """
+    t = len(out)
+    for q in pending:
+        run = [t - 1]
+        head = q
+        for g in range(t - 2, -1, -1):
+            best, bq = 0.0, None
+            for c in hist[g]:
+                v = _mask_iou(head.mask, c.mask)
+                if v > best:
+                    best, bq = v, c
+            if bq is None or best < end_iou:
+                break
+            moved = _changed(labs[g + 1], labs[g][head.sl], head.sl) & head.mask[head.sl]
+            if moved.sum() > 0.15 * head.mask.sum():
+                break
+            run.append(g)
+            head = bq
+        if len(run) < 2:
+            out[t - 1].append(q.blob)
+            continue
+        blob = replace(q.blob, ident=next_id)
+        next_id += 1
+        for g in run:
+            out[g].append(blob)
+    return next_id
+
+
 def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]],
                    arms: Sequence[BoolImg], table: BoolImg,
                    chroma: NDArray[np.float64], *, min_area: int = 60,
                    cover_px: int = 15, clear_px: int = 10, inner_max: float = 0.7,
                    changed_max: float = 0.3, covered_min: float = 0.7,
-                   return_s: float = 1.0, fps: float = 30.0,
-                   step: int = 1) -> list[tuple[ObjectBlob, ...]]:
+                   return_s: float = 1.0, fps: float = 30.0, step: int = 1,
+                   end_iou: float = 0.7) -> list[tuple[ObjectBlob, ...]]:
     """Objects of every processed frame; see the module docstring.
 
     Parameters
@@ -184,6 +224,10 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
     return_s, fps, step : float, float, int
         A promotion may take back the identity of an object gone for at most ``return_s`` s;
         ``fps`` of the clip and ``step`` clip frames between processed frames convert it.
+    end_iou : float
+        At the clip's end, a proposal of the last frame found again, unchanged, in the frames
+        just before it (mask IoU >= ``end_iou`` frame to frame) is an object, an arm near it or
+        not (:func:`_confirm_at_end`).
 
     Returns
     -------
@@ -198,6 +242,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
     out: list[list[ObjectBlob]] = [[] for _ in range(t)]
     tracks: list[_Track] = []
     pending: list[_Proposal] = []
+    hist: list[list[_Proposal]] = []  # per processed frame, its proposals not promoted
     prev_lab: NDArray[np.float32] | None = None
     next_id = 0
     for i in range(t):
@@ -293,11 +338,12 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 out[i].append(tr.blob)
                 out[i - 1].append(tr.blob)
         pending = [q for j, q in enumerate(props) if j not in used]
+        hist.append(pending)
         for q in pending:
             q.near_arm = bool((q.mask & near).any())
         prev_lab = lab
     if t:
-        out[t - 1].extend(p.blob for p in pending)
+        next_id = _confirm_at_end(out, hist, pending, labs, next_id, end_iou)
     # 4. each object's box from its last clean view, for all the frames it is reported in
     for tr in tracks:
         if tr.clean_at < 0:
