@@ -70,6 +70,7 @@ class _Track:
     mask: BoolImg  # (h, w) full frame
     sl: Slice2
     picture: NDArray[np.float32]  # Lab over sl
+    strong: BoolImg  # over sl: its pixels clearly not wood when it was confirmed
     miss: int = 0
     gone_at: int = -1  # processed frame of its death, -1 while alive
     last_seen: int = 0
@@ -86,11 +87,11 @@ def _mask_iou(a: BoolImg, b: BoolImg) -> float:
     return inter / max(1, int((a | b).sum()))
 
 
-def _proposals(lab: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
-               table: BoolImg, chroma: NDArray[np.float64], explained: BoolImg,
-               table_area: float, min_area: int) -> list[_Proposal]:
-    """Object regions of one frame that no stable object explains."""
-    ev = object_evidence(lab, fit_wood(lab, chroma=chroma))
+def _proposals(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
+               table: BoolImg, explained: BoolImg, table_area: float,
+               min_area: int) -> list[_Proposal]:
+    """Object regions of one frame (its evidence against its wood ``ev`` (h, w)) that no
+    stable object explains."""
     labels = object_mask(ev, table, arm, min_area=min_area)
     if explained.any():
         taken = cv2.dilate(explained.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
@@ -110,11 +111,31 @@ def _proposals(lab: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
             labels[y:y + h, x:x + w][sub] = j
     labels = split_regions(labels, [], min_area=min_area)
     blobs = describe(labels, ev, frame, table_area)
+    top = _table_top(table)
     out: list[_Proposal] = []
     for k, b in enumerate(blobs, start=1):
+        if _edge_strip(b.box, top):
+            continue
         m = labels == k
         out.append(_Proposal(mask=m, sl=_crop(m, 6), blob=b))
     return out
+
+
+def _table_top(table: BoolImg) -> NDArray[np.int64]:
+    """Per column (w,), the first row of the table region (h where the column has none)."""
+    has = table.any(axis=0)
+    return np.where(has, np.argmax(table, axis=0), table.shape[0]).astype(np.int64)
+
+
+def _edge_strip(box: tuple[float, float, float, float], top: NDArray[np.int64],
+                max_h: float = 14.0, touch_px: float = 4.0) -> bool:
+    """A flat region (``max_h`` px tall at most, processed px) lying along the table's far edge
+    (its top within ``touch_px`` of the table's first row over its columns): the shadow or legs
+    of the person standing behind the table, or the edge's own trim, not an object."""
+    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    if y2 - y1 > max_h or x2 <= x1:
+        return False
+    return bool(y1 <= int(top[x1:x2].min()) + touch_px)
 
 
 def _refit(lab: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg, table: BoolImg,
@@ -192,7 +213,8 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                    cover_px: int = 15, clear_px: int = 10, inner_max: float = 0.7,
                    changed_max: float = 0.3, covered_min: float = 0.7,
                    return_s: float = 1.0, fps: float = 30.0, step: int = 1,
-                   end_iou: float = 0.7) -> list[tuple[ObjectBlob, ...]]:
+                   end_iou: float = 0.7, wood_low: float = 0.55,
+                   wood_share: float = 0.5) -> list[tuple[ObjectBlob, ...]]:
     """Objects of every processed frame; see the module docstring.
 
     Parameters
@@ -224,6 +246,10 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
     return_s, fps, step : float, float, int
         A promotion may take back the identity of an object gone for at most ``return_s`` s;
         ``fps`` of the clip and ``step`` clip frames between processed frames convert it.
+    wood_low, wood_share : float
+        A stable object is also changed when fewer than ``wood_share`` of its seen pixels that
+        were clearly not wood when it was confirmed (evidence >= 1) still have evidence
+        ``>= wood_low`` against this frame's wood: what is there now is wood.
     end_iou : float
         At the clip's end, a proposal of the last frame found again, unchanged, in the frames
         just before it (mask IoU >= ``end_iou`` frame to frame) is an object, an arm near it or
@@ -250,6 +276,8 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         armd = cv2.dilate(arm.astype(np.uint8), k_cover).astype(bool)
         near = cv2.dilate(arm.astype(np.uint8), k_clear).astype(bool)
         explained = np.zeros(table.shape, bool)
+        ev = object_evidence(lab, fit_wood(lab, chroma=chroma))
+        ev_m = cv2.medianBlur(ev, 5)
         # 3. judge the stable objects against their pictures
         for tr in tracks:
             if tr.gone_at >= 0:
@@ -265,6 +293,13 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 continue
             same = ~_changed(lab, tr.picture, tr.sl)
             ok = (same & vis).sum() >= (1.0 - changed_max) * nv
+            # an object nearly the wood's colour (a kraft cup) taken away leaves wood that its
+            # picture barely tells apart: gone too when most of what was clearly not wood is wood
+            sv = tr.strong & vis
+            n_sv = int(sv.sum())
+            if ok and n_sv >= 20 and (ev_m[tr.sl][sv] >= wood_low).sum() < wood_share * n_sv:
+                ok = False
+                same &= ~sv
             explained[tr.sl] |= m & (same | armd[tr.sl])
             if ok:
                 tr.miss = 0
@@ -280,7 +315,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                     out[i].append(tr.blob)
         # 1. proposals of what is left; a change inside an object (water poured into a cup, a
         # shadow, a turned label) is that object's business, not a new object
-        props = _proposals(lab, frame, arm, table, chroma, explained, table_area, min_area)
+        props = _proposals(ev, frame, arm, table, explained, table_area, min_area)
         if props:
             inside = np.zeros(table.shape, bool)
             for tr in tracks:
@@ -309,7 +344,8 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 used.add(bj)
                 q = props[bj]
                 tr = _Track(ident=-1, blob=q.blob, mask=q.mask, sl=q.sl,
-                            picture=lab[q.sl].copy(), last_seen=i)
+                            picture=lab[q.sl].copy(), last_seen=i,
+                            strong=q.mask[q.sl] & (cv2.medianBlur(ev[q.sl], 5) >= 1.0))
                 # 5. an object back from under an undetected hand takes its identity back
                 back = None
                 for old in tracks:
