@@ -122,13 +122,16 @@ class Belief:
         self._frame_free: list[Observation] = []  # event_time, class, parse
         self._framed_evidence: list[Observation] = []  # choice, phrase detections, occluder
         self._runs: list[Track] = []
-        self._dense_frames: list[int] = []
+        self._dense_frames: list[int] = []  # frames a whole-image detector looked at
+        self._stepped_frames: list[int] = []  # frames the tracker stepped (runs alone too)
+        self._saw_dense = False
         self._hands: dict[int, list[list[float]]] = {}
         self._colors: dict[int, dict[str, float]] = defaultdict(dict)
         self._n_records = 0
         self._saw_hand_detector = False
         self._frame_boxes: dict[int, NDArray[np.float64]] = {}
         self._ext_runs: dict[str, int] = {}
+        self._jumps: dict[int, int] = {}  # track a run jumped to -> the track it left
 
     # ------------------------------------------------------------------ input
     @classmethod
@@ -179,7 +182,7 @@ class Belief:
         last = self.video.current_frame if to_frame is None else int(to_frame)
         has_dense_source = any(
             isinstance(r, Detections) and r.phrase is None
-            for recs in self._pending.values() for r in recs) or bool(self._dense_frames)
+            for recs in self._pending.values() for r in recs) or self._saw_dense
         for f in sorted(k for k in self._pending if k <= last):
             self._step(f, self._pending.pop(f), has_dense_source)
         self._cursor = max(self._cursor, last)
@@ -225,9 +228,18 @@ class Belief:
                 labels.append(cls_word)
                 colors.append(col)
                 runs.append(self._external_run(det.source, ext_ids, i))
-        for r in recs:
-            if not isinstance(r, _RunBox):
-                continue
+        # one canonical order, whatever order the records and their boxes came in, so that
+        # ties in the assignment cannot make the answer depend on it
+        order = sorted(range(len(boxes)), key=lambda i: (tuple(boxes[i]), -scores[i], labels[i],
+                                                         str(colors[i]), runs[i]))
+        boxes, scores, labels = [boxes[i] for i in order], [scores[i] for i in order], \
+            [labels[i] for i in order]
+        colors, apps, runs = [colors[i] for i in order], [apps[i] for i in order], \
+            [runs[i] for i in order]
+        run_boxes = sorted((r for r in recs if isinstance(r, _RunBox)),
+                           key=lambda r: (r.track.start_frame, r.track.boxes.tobytes(),
+                                          r.track.source))
+        for r in run_boxes:
             rb = r.track.box_at(frame)
             assert rb is not None
             if boxes:
@@ -258,7 +270,15 @@ class Belief:
         res = self.tracker.step(frame, B, np.array(scores, dtype=np.float64),
                                 labels=[lb or "object" for lb in labels], appearance=app,
                                 run_ids=np.array(runs, dtype=np.int64))
-        self._dense_frames.append(frame)
+        for sw in res.switches:
+            if sw.from_track >= 0 and sw.to_track >= 0:
+                # a run left its track for another: the tracker says they are two objects
+                self._jumps[int(sw.to_track)] = int(sw.from_track)
+        self._stepped_frames.append(frame)
+        if dense:
+            # a detector looked at the whole image: what it did not report was not seen
+            self._dense_frames.append(frame)
+            self._saw_dense = True
         self._frame_boxes[frame] = B.copy()
         for i, tid in enumerate(res.det_track):
             col = colors[i]
@@ -298,16 +318,20 @@ class Belief:
         out = []
         for tid in self.tracker.track_ids:
             h = self.tracker.history(int(tid))
-            frames, boxes, seen = h.frames, h.boxes, _drop_isolated(h.frames, h.seen,
-                                                                    self._dense_frames,
+            frames, boxes, seen = h.frames, _valid_boxes(h.boxes), _drop_isolated(h.frames, h.seen,
+                                                                    self._stepped_frames,
                                                                     self.params.isolated_gap)
             if int(seen.sum()) < self.params.min_track_seen:
                 continue
             cols = self._colors.get(tid, {})
             tot = sum(cols.values())
+            origin = None
+            if int(tid) in self._jumps or int(tid) in self._jumps.values():
+                origin = self._jumps.get(int(tid), int(tid))
             out.append(TrackView(id=int(tid), frames=frames, boxes=boxes, seen=seen,
                                  class_logp=self.tracker.class_logp(tid),
-                                 colors={k: v / tot for k, v in cols.items()} if tot else {}))
+                                 colors={k: v / tot for k, v in cols.items()} if tot else {},
+                                 origin=origin))
         if self.params.stitch:
             # tracker hand-overs first (a track jumping between objects), then fragments joined
             next_id = max((v.id for v in out), default=-1) + 1
@@ -365,12 +389,12 @@ class Belief:
         tracks = self.track_views()
         return extract_segments(tracks, self.video.n_frames, self.video.fps,
                                 self.params.segments, hands=self._hand_map(),
-                                arrivals=self.arrivals(tracks))
+                                arrivals=self.arrivals(tracks), presence_known=self._saw_dense)
 
     def arrivals(self, tracks: Sequence[TrackView] | None = None) -> dict[int, Arrival]:
         """Since when each object seen at the end has stood at its final place."""
         tv = self.track_views() if tracks is None else tracks
-        return arrivals(tv, self._frame_boxes, self._dense_frames, self.video.fps,
+        return arrivals(tv, self._frame_boxes, self._stepped_frames, self.video.fps,
                         hands=self._hand_map(), params=self.params.arrival)
 
     def _hand_map(self) -> dict[int, NDArray[np.float64]] | None:
@@ -389,7 +413,8 @@ class Belief:
         tracks = self.track_views()
         arr = self.arrivals(tracks)
         segs = extract_segments(tracks, self.video.n_frames, self.video.fps, self.params.segments,
-                                hands=self._hand_map(), arrivals=arr)
+                                hands=self._hand_map(), arrivals=arr,
+                                presence_known=self._saw_dense)
         parts = part_of({tv.id: tv for tv in tracks}, arr, self.video.fps)
         contributions = identity_loglik(tracks, q, self._evidence())
         holders = self.holders(tracks)
@@ -471,12 +496,14 @@ class Belief:
             "runs": [r.to_dict() for r in self._runs],
             "pending": pending,
             "dense_frames": list(self._dense_frames),
+            "stepped_frames": list(self._stepped_frames),
             "hands": {str(k): v for k, v in self._hands.items()},
             "colors": {str(k): v for k, v in self._colors.items()},
             "n_records": self._n_records,
             "saw_hand_detector": self._saw_hand_detector,
             "frame_boxes": {str(k): v.tolist() for k, v in self._frame_boxes.items()},
             "external_runs": dict(self._ext_runs),
+            "jumps": {str(k): v for k, v in self._jumps.items()},
         }
 
     def save(self, path: str | os.PathLike[str]) -> None:
@@ -552,6 +579,8 @@ class Belief:
         b._frame_free = [record_from_dict(x) for x in d["frame_free"]]  # type: ignore[misc]
         b._framed_evidence = [record_from_dict(x) for x in d["framed_evidence"]]  # type: ignore[misc]
         b._dense_frames = [int(x) for x in d["dense_frames"]]
+        b._stepped_frames = [int(x) for x in d.get("stepped_frames", b._dense_frames)]
+        b._saw_dense = bool(b._dense_frames)
         b._hands = {int(k): v for k, v in d["hands"].items()}
         b._colors = defaultdict(dict, {int(k): dict(v) for k, v in d["colors"].items()})
         for x in d["runs"]:
@@ -572,6 +601,7 @@ class Belief:
         b._frame_boxes = {int(k): np.array(v, dtype=np.float64).reshape(-1, 4)
                           for k, v in d.get("frame_boxes", {}).items()}
         b._ext_runs = {str(k): int(v) for k, v in d.get("external_runs", {}).items()}
+        b._jumps = {int(k): int(v) for k, v in d.get("jumps", {}).items()}
         return b
 
 
@@ -582,6 +612,20 @@ class _RunBox:
     track: Track
     run_id: int
     kind: str = "track"
+
+
+def _valid_boxes(b: NDArray[np.float64], min_px: float = 1e-3) -> NDArray[np.float64]:
+    """Filtered boxes with ``x2 > x1`` and ``y2 > y1``: a Kalman estimate of a 1 px detection
+    can cross over; keep its centre and give it a minimal size."""
+    w, h = b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]
+    if (w >= min_px).all() and (h >= min_px).all():
+        return b
+    out = b.copy()
+    cx, cy = (b[:, 0] + b[:, 2]) / 2, (b[:, 1] + b[:, 3]) / 2
+    w, h = np.maximum(w, min_px), np.maximum(h, min_px)
+    out[:, 0], out[:, 2] = cx - w / 2, cx + w / 2
+    out[:, 1], out[:, 3] = cy - h / 2, cy + h / 2
+    return out
 
 
 def _drop_isolated(frames: NDArray[np.int64], seen: NDArray[np.bool_], dense: Sequence[int],

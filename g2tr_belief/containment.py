@@ -219,6 +219,8 @@ def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[Track
     for n in tracks:
         if n.id == tv.id or n.n_seen == 0 or n.first_seen <= tv.last_seen - win:
             continue
+        if tv.origin is not None and n.origin == tv.origin:
+            continue  # the tracker jumped from one to the other: two objects
         # born a little before this one was last seen is allowed (the tracker started a new
         # track while the old one was still coasting), seen together for long is not
         if len(mine & set(n.seen_frames.tolist())) > 3:

@@ -22,8 +22,9 @@ def box_centre(b: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def box_size(b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Sizes ``(..., 2)`` (w, h) of boxes ``(..., 4)``."""
-    return np.stack([b[..., 2] - b[..., 0], b[..., 3] - b[..., 1]], axis=-1)
+    """Sizes ``(..., 2)`` (w, h) of boxes ``(..., 4)``, at least 1e-3 px (a filtered box of a
+    tiny detection can cross over)."""
+    return np.maximum(np.stack([b[..., 2] - b[..., 0], b[..., 3] - b[..., 1]], axis=-1), 1e-3)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -38,6 +39,8 @@ class TrackView:
     seen : (F,) bool: a detection was assigned to the track at that frame.
     class_logp : class word -> log-probability of the track being that class.
     colors : colour word -> share of the track's detections that named it.
+    origin : id of the tracker's track this view was cut from where it jumped between objects
+        (pieces of one jump are different objects, not one object coming back).
     """
 
     id: int
@@ -46,6 +49,7 @@ class TrackView:
     seen: NDArray[np.bool_]
     class_logp: Mapping[str, float] = field(default_factory=dict)
     colors: Mapping[str, float] = field(default_factory=dict)
+    origin: int | None = None  # the tracker track this piece was split from (a jump), if any
 
     @property
     def seen_frames(self) -> NDArray[np.int64]:

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import logsumexp
 from numpy.typing import NDArray
 
 from .history import TrackView, box_centre
@@ -54,10 +55,15 @@ class IdentityEvidence:
     phrases: tuple[tuple[Detections, DetectorCard], ...] = ()
 
 
+#: Labels that name no class: a detector that says "object" has said nothing against "cloth".
+GENERIC_LABELS = frozenset({"object", "thing", "item", "unknown", ""})
+
+
 def _class_p(tv: TrackView, word: str) -> float | None:
     if not tv.class_logp:
         return None
-    return min(1.0, sum(tv.class_p(w) for w in class_match(word)))
+    generic = sum(tv.class_p(w) for w in GENERIC_LABELS)
+    return min(1.0, sum(tv.class_p(w) for w in class_match(word)) + 0.3 * generic)
 
 
 def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvidence,
@@ -122,15 +128,26 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                 tracks[k].seen_near(det.frame, 30)]
         if not have:
             continue
-        best = int(np.argmax(det.scores))
-        iou = iou_matrix(np.array([boxes[k] for k in have]), det.boxes[best][None])[:, 0]
-        matched = np.full(n, -1, dtype=np.int64)
-        hit = int(np.argmax(iou))
-        matched[[k for k in have]] = 1  # shown, not pointed at
-        if iou[hit] >= min_iou:
-            matched[have[hit]] = 0  # pointed at
+        # the grounder's top box points at the object; equal scores (or look-alike tracks on
+        # one box) share the pointing, so the order of boxes and tracks cannot matter
+        top = np.flatnonzero(det.scores >= det.scores.max() - 1e-12)
         n_opts = max(len(have), 2)
-        ll = choice_loglik(matched, 0, n_opts, ChoiceCard(card.referring_accuracy))
+        card_c = ChoiceCard(card.referring_accuracy)
+        per_box = []
+        for b in top:
+            iou = iou_matrix(np.array([boxes[k] for k in have]), det.boxes[b][None])[:, 0]
+            matched = np.full(n, -1, dtype=np.int64)
+            matched[have] = 1  # shown, not pointed at
+            hits = [have[r] for r in np.flatnonzero((iou >= min_iou) &
+                                                    (iou >= iou.max() - 1e-12))]
+            if not hits:
+                per_box.append(choice_loglik(matched, 0, n_opts, card_c))
+                continue
+            for k in hits:  # each of several equal tracks is the pointed one, in turn
+                m = matched.copy()
+                m[k] = 0
+                per_box.append(choice_loglik(m, 0, n_opts, card_c))
+        ll = logsumexp(np.array(per_box), axis=0) - np.log(len(per_box))
         out[f"referring phrase '{det.phrase}' at frame {det.frame} ({det.source}) #{i}"] = ll
     return out
 

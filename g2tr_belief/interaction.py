@@ -146,14 +146,17 @@ def _reversals(c: NDArray[np.float64], size: float) -> int:
 def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
                      params: SegmentParams | None = None,
                      hands: Mapping[int, NDArray[np.float64]] | None = None,
-                     arrivals: Mapping[int, Any] | None = None) -> list[Segment]:
+                     arrivals: Mapping[int, Any] | None = None,
+                     presence_known: bool = True) -> list[Segment]:
     """All candidate events in the tracks, sorted by start frame.
 
     With ``hands`` (frame -> (H, 4) hand boxes, from a hand detector that looked at every
     detector frame) each segment records how close a hand came to the object around it
     (:attr:`Segment.hand`); without, ``hand`` is ``None`` (unknown). With ``arrivals``
     (track -> :class:`~g2tr_belief.arrival.Arrival`) an object seen at the end appears when it
-    arrived at its final place, not when its (possibly broken) track began.
+    arrived at its final place, not when its (possibly broken) track began. With
+    ``presence_known=False`` (no detector looked at the whole image: only single-object runs)
+    a track's start or end says nothing of the object, so no appear/vanish segments are made.
     """
     p = params or SegmentParams()
     by_id = {tv.id: tv for tv in tracks}
@@ -192,6 +195,8 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
                                     end=int(t[min(jump + 3, len(t) - 1)]), kind="move",
                                     aspect_change=change, size=size))
         arrived = None if arrivals is None or tv.id not in arrivals else arrivals[tv.id].frame
+        if not presence_known:
+            continue
         if arrived is not None:
             if arrived > first_frame + margin:
                 partners, kind = _partners_appear(tv, by_id, fps, at=arrived)

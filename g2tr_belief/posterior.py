@@ -30,7 +30,10 @@ from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
 from .tracking.association import iou_matrix
 
-__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query"]
+__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "UNSEEN"]
+
+#: Candidate id of "none of the tracked objects" (it has no box).
+UNSEEN = -1
 
 
 @dataclass(frozen=True, slots=True)
@@ -41,6 +44,7 @@ class PosteriorParams:
     event_threshold: float = 0.45  # verb x role plausibility for a segment to count as an event
     same_box_iou: float = 0.9  # boxes this similar are one answer
     same_event_s: float = 1.0  # events starting this close together are one interaction
+    p_unseen: float = 0.02  # prior that the wanted object is none of those ever tracked
 
 
 @dataclass(frozen=True, slots=True)
@@ -252,14 +256,25 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     for v in contributions.values():
         id_ll = id_ll + v
     id_logp = {k: float(v) for k, v in zip(ids, id_ll)}
+    # "None of the tracked objects": the wanted thing was never seen. It fits the user's class
+    # word as well as any track can, and gets the least support any track got from every other
+    # answer (those pointed at objects that were seen).
+    unseen_ll = 0.0
+    for name, v in contributions.items():
+        if len(v):
+            # a class word fits the unseen object perfectly (log 1 = 0)
+            unseen_ll += 0.0 if name.startswith("class word") else float(np.min(v))
+    lp_seen, lp_unseen = math.log1p(-p.p_unseen), math.log(p.p_unseen)
     pad = int(round(p.pad_s * fps))
     flat_time = time_ll if time_ll is not None else np.zeros(n_frames)
     seg_post: list[tuple[Segment, float]] = []
+    unseen_lp = -math.inf
     if n == 0:
         target_lp = np.zeros(0)
         event_lp = normalise(flat_time.copy())
     elif query.verb is None:
-        target_lp = normalise(id_ll.copy())
+        both = normalise(np.append(id_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
+        target_lp, unseen_lp = both[:-1], float(both[-1])
         event_lp = np.full(n_frames, -np.inf)
     else:
         sub = None
@@ -277,13 +292,19 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         for si, s in enumerate(segs):
             for k, q in role_distribution(s, query.verb, query.role).items():
                 if k in index and q > 0:
-                    joint.append((si, index[k], seg_lp[si] + math.log(q) + id_ll[index[k]]))
+                    joint.append((si, index[k], seg_lp[si] + math.log(q) + id_ll[index[k]]
+                                  + lp_seen))
         for i in range(n):
-            joint.append((-1, i, none_lp - math.log(n) + id_ll[i]))
+            joint.append((-1, i, none_lp - math.log(n) + id_ll[i] + lp_seen))
+        joint.append((-1, n, none_lp + unseen_ll + lp_unseen))
         jl = np.array([x[2] for x in joint])
+        if not np.isfinite(jl).any():
+            # certain cards that contradict each other rule out everything: say nothing
+            # rather than divide zero by zero
+            jl = np.zeros(len(jl))
         z = logsumexp(jl)
         jl = jl - z
-        target_lp = np.full(n, -np.inf)
+        target_lp = np.full(n + 1, -np.inf)
         seg_mass = np.zeros(len(segs))
         none_mass = 0.0
         for (si, ti, _), v in zip(joint, jl):
@@ -292,6 +313,7 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                 seg_mass[si] += math.exp(v)
             else:
                 none_mass += math.exp(v)
+        target_lp, unseen_lp = target_lp[:-1], float(target_lp[-1])
         seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass)]
         # event frame: each segment spreads its mass over its padded span, times the answers
         lik = np.full(n_frames, none_mass / n_frames)
@@ -321,8 +343,11 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                 b = by_id[c].box_at(frame) if isinstance(c, int) else None
                 box = None if b is None else tuple(float(x) for x in b)
             _add(groups, k, c, box, mass, p.same_box_iou)
+    if n and math.exp(unseen_lp) > 0:
+        _add(groups, UNSEEN, GONE, None, math.exp(unseen_lp), p.same_box_iou)
     groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
-    cands = tuple(Candidate(id=f"t{g['top']}", p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
+    cands = tuple(Candidate(id="unseen" if g["top"] == UNSEEN else f"t{g['top']}",
+                            p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
                             box=g["box"], carrier=None if g["carrier"] == GONE  # type: ignore[arg-type]
                             else f"t{g['carrier']}") for g in groups)
     return Posterior(query=query, frame=frame, fps=fps, candidates=cands, target_p=target_p,

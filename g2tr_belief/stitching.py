@@ -55,7 +55,7 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
             continue
         out.append(TrackView(id=tv.id if n == 0 else next_id + n - 1, frames=tv.frames[m],
                              boxes=tv.boxes[m], seen=tv.seen[m], class_logp=tv.class_logp,
-                             colors=tv.colors))
+                             colors=tv.colors, origin=tv.id))
     return out
 
 

@@ -92,7 +92,9 @@ class ScriptError(ValueError):
         self.reason = reason
         self.file = file or "<script>"
         self.path = path or "$"
-        super().__init__(f"{self.file}: {self.path}: {reason}")
+        # one line whatever the input holds (a JSON key may contain a newline)
+        line = f"{self.file}: {self.path}: {reason}"
+        super().__init__(line.replace("\r", "\\r").replace("\n", "\\n"))
 
 
 @dataclass(frozen=True, slots=True)

@@ -35,7 +35,10 @@ def test_covered_ball_answered_with_the_moved_cups_box():
     g = b.containment_graph()
     (ball,) = [j for j in g.nodes if isinstance(j, int) and g.out_degree(j) > 0]
     holder = max(g.successors(ball), key=lambda k: g.edges[ball, k]["p"])
-    assert isinstance(holder, int) and g.edges[ball, holder]["p"] == pytest.approx(post.p, abs=0.01)
+    assert isinstance(holder, int)
+    # the answer's mass: the ball's share through the ball -> cup edge plus the cup's own
+    expected = post.target_p[ball] * g.edges[ball, holder]["p"] + post.target_p[holder]
+    assert post.p == pytest.approx(expected, rel=1e-9)
 
 
 def test_nested_ball_in_cup_in_box_answered_with_the_box():

@@ -40,7 +40,7 @@ def test_mot_quality_counts_by_hand() -> None:
 
 def test_run_bench_shape_and_quality() -> None:
     r = run_bench(objects=5, frames=200, seed=0, repeats=1)
-    assert r["objects"] == 5 and r["frames"] == 200 and r["query_ms"] is None
+    assert r["objects"] == 5 and r["frames"] == 200 and isinstance(r["query_ms"], float) and r["query_ms"] > 0
     for k in ("fps", "p50_ms", "p99_ms", "peak_mb"):
         assert isinstance(r[k], float) and r[k] > 0
     assert set(r["peers"]) == {"bytetrack", "norfair"}

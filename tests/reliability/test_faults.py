@@ -101,10 +101,6 @@ def test_tracker_run_jumping_to_a_look_alike_with_a_detector_stream() -> None:
     assert box_is(d, ANSWER) and d["p"] > 0.99
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "lead: with no detector stream, a tracker run that jumps 280 px in one frame onto a "
-    "look-alike is followed with p ~0.95 (no motion gate or TrackerCard.p_switch on run boxes); "
-    "the answer should at least not be confident in the look-alike"))
 def test_tracker_run_jumping_to_a_look_alike_alone() -> None:
     run = track_run(50, [cup_boxes(f)[1] if f < 70 else cup_boxes(f)[0] for f in range(50, N)])
     d = answer(ObservationLog(video(), tuple([*answers(), run])))
@@ -162,10 +158,6 @@ def test_target_class_never_seen_among_look_alikes_is_not_confident() -> None:
     assert d["box"] is None or d["p"] <= 1 / 3 + 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "lead: 'give me the ball' on a log whose only object is a cup (every detection labelled "
-    "'cup', no ball ever seen) answers the cup with p = 1.0; identity needs a 'none of the "
-    "tracked objects' hypothesis so the answer says so (no box, or a low p)"))
 def test_target_never_seen_at_all_gives_a_low_p_or_no_box() -> None:
     one_cup = ObservationLog(video(), tuple(detections(range(N), lambda f: [cup_boxes(f)[1]])))
     d = answer(one_cup, "give me the ball")

@@ -61,19 +61,15 @@ CARDS = {
 LOGS = {"consistent": lambda: base_log(),
         "contradictory": lambda: base_log(seconds=(1.0, 9.0), chosen=((50, 1), (60, 0))),
         "all-hidden": lambda: base_log(range(60))}
-_ZERO_MASS = pytest.mark.xfail(strict=True, raises=RuntimeWarning, reason=(
-    "lead: posterior.answer_query: with a certain card (choice accuracy 1) two choices that "
-    "disagree give every joint hypothesis log p = -inf, and `jl - logsumexp(jl)` is -inf - -inf "
-    "= NaN (RuntimeWarning 'invalid value encountered in subtract', posterior.py ~line 284); "
-    "it should answer with no confident candidate instead"))
+
 
 
 @pytest.mark.parametrize("log_name", sorted(LOGS))
 @pytest.mark.parametrize("card_name", sorted(CARDS))
 def test_no_nan_log_probabilities_under_extreme_cards(request: pytest.FixtureRequest,
                                                       card_name: str, log_name: str) -> None:
-    if (card_name, log_name) == ("certain", "contradictory"):
-        request.applymarker(_ZERO_MASS)
+    # ("certain", "contradictory") rules every hypothesis out; the answer then says nothing
+    # rather than dividing zero by zero (it was a NaN before)
     post = Belief.from_log(LOGS[log_name](), Cards.from_dict(CARDS[card_name])).posterior(
         "Give me the cup I moved")
     assert not np.isnan(post.event_logp).any()

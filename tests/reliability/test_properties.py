@@ -44,7 +44,7 @@ MIN_PX = 8.0
 def boxes_in(draw: st.DrawFn, w: int, h: int) -> list[float]:
     x1 = draw(st.floats(-20, w - 2, allow_nan=False))
     y1 = draw(st.floats(-20, h - 2, allow_nan=False))
-    # at least MIN_PX: 1 px boxes make a Kalman box of negative size (an xfail test below)
+    # at least MIN_PX; the 1 px case has its own test below (test_one_pixel_boxes_...)
     bw = draw(st.floats(MIN_PX, w / 2, allow_nan=False))
     bh = draw(st.floats(MIN_PX, h / 2, allow_nan=False))
     return [x1, y1, x1 + bw, y1 + bh]
@@ -228,11 +228,6 @@ TINY = [  # found by test_random_valid_logs_never_crash_the_engine (hypothesis),
 ] + [(f, [], [], []) for f in (2, 6, 13, 14, 15)]
 
 
-@pytest.mark.xfail(strict=True, raises=RuntimeWarning, reason=(
-    "lead: 1 px detections stacked with a far larger box: a track's filtered box gets a "
-    "negative size and interaction.extract_segments takes sqrt(w * h) of it ('invalid value "
-    "encountered in sqrt', interaction.py ~line 169); box sizes should stay positive (clip the "
-    "size states, or take sizes from the detections)"))
 def test_one_pixel_boxes_do_not_make_nan_sizes() -> None:
     video = VideoInfo(source="video", fps=5.0, size=(640, 480), n_frames=16)
     recs = tuple(Detections(source="det", frame=f, boxes=np.array(b, dtype=np.float64),
