@@ -165,6 +165,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                 blockers.extend(list(hb))
             if not _covered(last, blockers):
                 misses += 1
+                if misses >= p.max_hardening_frames:
+                    break  # the count is capped: no need to look further
         misses = min(misses, p.max_hardening_frames)
         if misses:
             logw[IN_PLACE] += misses * math.log(1 - p.p_detect)
