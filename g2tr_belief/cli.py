@@ -44,8 +44,11 @@ def _method(name: str) -> Callable[..., dict[str, Any]]:
         raise InputError(f"unknown method {name!r} (available: belief)") from None
     try:
         return get_method(name)  # type: ignore[no-any-return]
-    except KeyError:
-        raise InputError(f"unknown method {name!r}") from None
+    except (KeyError, ValueError):
+        from experiments.methods import METHODS  # type: ignore[import-not-found]
+
+        known = ", ".join(["belief", *sorted(METHODS)])
+        raise InputError(f"unknown method {name!r} (known: {known})") from None
 
 
 def ground_belief(log: Any, query: Any, video_path: str | None = None,
