@@ -43,7 +43,7 @@ class PosteriorParams:
     ordinal_other: float = 0.05  # weight of a segment that is not the asked ordinal
     event_threshold: float = 0.45  # verb x role plausibility for a segment to count as an event
     same_box_iou: float = 0.9  # boxes this similar are one answer
-    same_event_s: float = 1.0  # events starting this close together are one interaction
+    same_event_s: float = 0.5  # events starting this close together are one interaction
     p_unseen: float = 0.02  # prior that the wanted object is none of those ever tracked
 
 
