@@ -38,12 +38,13 @@ import json
 import os
 import re
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from g2tr_belief.atomic import atomic_write_text
 
 __all__ = ["BatchError", "Job", "JobRecord", "load_jobs", "read_results", "run_batch",
            "job_dir", "atomic_write_text", "ground_job", "stream_log", "main", "RESULTS_FORMAT"]
@@ -96,22 +97,6 @@ class JobRecord:
         else:
             d["error"] = self.error
         return d
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` atomically: a unique temporary file in the same folder, flushed
-    and fsynced, then renamed over ``path`` (readers see the old file or the new, never half)."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def job_dir(root: str | os.PathLike[str], job_id: str) -> Path:

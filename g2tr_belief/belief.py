@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -26,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .appearance import FrameReader, hs_histograms
+from .atomic import atomic_write_text
 from .arrival import Arrival, ArrivalParams, arrivals, part_of
 from .containment import ContainmentParams, HolderBelief, containment_graph, infer_holders
 from .event_time import time_loglik
@@ -513,28 +513,7 @@ class Belief:
         disk, and is renamed over ``path``: a reader, or a run killed at any moment, sees either
         the previous checkpoint or the new one, never a partial file.
         """
-        p = Path(path)
-        text = json.dumps(self.state(), allow_nan=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, p)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        try:  # make the rename itself durable
-            dfd = os.open(p.parent or ".", os.O_RDONLY)
-        except OSError:
-            return
-        try:
-            os.fsync(dfd)
-        except OSError:
-            pass
-        finally:
-            os.close(dfd)
+        atomic_write_text(path, json.dumps(self.state(), allow_nan=True))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "Belief":

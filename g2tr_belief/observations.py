@@ -704,9 +704,7 @@ def read_log(path: str | os.PathLike[str], *, lenient: bool = False) -> Observat
 def write_log(path: str | os.PathLike[str], video: VideoInfo,
               records: Sequence[_Record]) -> None:
     """Write a log atomically (temporary file, then rename)."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        for rec in (video, *records):
-            f.write(json.dumps(rec.to_dict(), allow_nan=False) + "\n")
-    os.replace(tmp, p)
+    from .atomic import atomic_write_text
+
+    atomic_write_text(path, "".join(json.dumps(rec.to_dict(), allow_nan=False) + "\n"
+                                    for rec in (video, *records)))
