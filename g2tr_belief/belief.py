@@ -25,8 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .appearance import FrameReader, hs_histograms
-from .atomic import atomic_write_text
 from .arrival import Arrival, ArrivalParams, arrivals, part_of
+from .atomic import atomic_write_text
 from .containment import ContainmentParams, HolderBelief, containment_graph, infer_holders
 from .event_time import time_loglik
 from .history import TrackView
@@ -34,8 +34,8 @@ from .identity import IdentityEvidence, identity_loglik
 from .interaction import Segment, SegmentParams, extract_segments
 from .likelihoods import Cards
 from .observations import (
-    ClassAnswer,
     Choice,
+    ClassAnswer,
     Detections,
     EventTime,
     Observation,
@@ -47,8 +47,8 @@ from .observations import (
     record_from_dict,
 )
 from .posterior import Posterior, PosteriorParams, answer_query
-from .stitching import StitchParams, split_jumps, stitch_tracks
 from .query import COLOURS, Query, parse_instruction
+from .stitching import StitchParams, split_jumps, stitch_tracks
 from .tracking.association import iou_matrix
 from .tracking.tracker import MultiObjectTracker, TrackerParams
 
@@ -137,7 +137,7 @@ class Belief:
     @classmethod
     def from_log(cls, log: ObservationLog, cards: Cards | None = None,
                  params: BeliefParams | None = None,
-                 video_path: str | os.PathLike[str] | None = None) -> "Belief":
+                 video_path: str | os.PathLike[str] | None = None) -> Belief:
         """A belief fed the whole log; with ``video_path`` detections get appearance vectors."""
         b = cls(log.video, cards, params, video_path)
         b.feed(log.records)
@@ -516,7 +516,7 @@ class Belief:
         atomic_write_text(path, json.dumps(self.state(), allow_nan=True))
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "Belief":
+    def load(cls, path: str | os.PathLike[str]) -> Belief:
         """Restore a belief from :meth:`save`'s file (plain JSON: nothing in it is executed).
 
         Raises
@@ -547,7 +547,7 @@ class Belief:
             raise CheckpointError(f"{p}: damaged checkpoint: {type(e).__name__}: {msg}") from None
 
     @classmethod
-    def from_state(cls, d: Mapping[str, Any]) -> "Belief":
+    def from_state(cls, d: Mapping[str, Any]) -> Belief:
         video = record_from_dict(d["video"])
         if not isinstance(video, VideoInfo):
             raise CheckpointError("field 'video': expected a 'video' record")

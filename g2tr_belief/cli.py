@@ -168,8 +168,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
         _emit(out, a.json)
         _sinks(a, log, query, str(target))
         return 0
-    import scenes  # type: ignore[import-not-found]
     import models  # type: ignore[import-not-found]
+    import scenes  # type: ignore[import-not-found]
 
     out_dir = Path(a.out) if a.out else Path("out") / "runs" / target.name.split(".")[0]
     scenes.cli_render(str(target), str(out_dir))

@@ -12,8 +12,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import logsumexp
 from numpy.typing import NDArray
+from scipy.special import logsumexp
 
 from .history import TrackView, box_centre
 from .likelihoods import ChoiceCard, ClassCard, DetectorCard, choice_loglik, label_loglik

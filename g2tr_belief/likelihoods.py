@@ -166,7 +166,7 @@ class Cards:
                                                 f"sources.{source}.{kind}")
 
     @classmethod
-    def from_dict(cls, d: Any, *, file: str | None = None) -> "Cards":
+    def from_dict(cls, d: Any, *, file: str | None = None) -> Cards:
         if not isinstance(d, Mapping):
             raise CardError("expected a JSON object", file=file)
         fmt = d.get("format")
@@ -203,7 +203,7 @@ class Cards:
         return cls(**kw)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "Cards":
+    def load(cls, path: str | os.PathLike[str]) -> Cards:
         p = Path(path)
         try:
             text = p.read_text(encoding="utf-8")

@@ -76,7 +76,7 @@ class LogError(ValueError):
         fld = f" field '{self.field}':" if self.field else ""
         return f"{where}:{fld} {self.reason}"
 
-    def located(self, *, file: str | None = None, line: int | None = None) -> "LogError":
+    def located(self, *, file: str | None = None, line: int | None = None) -> LogError:
         """A copy with the file and line filled in where they were unknown."""
         return LogError(self.reason, file=self.file or file,
                         line=self.line if self.line is not None else line, field=self.field)
@@ -263,7 +263,7 @@ class VideoInfo(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "VideoInfo":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> VideoInfo:
         size = _get(d, "size")
         if not isinstance(size, (list, tuple)) or len(size) != 2:
             raise LogError("expected [width, height]", field="size")
@@ -296,7 +296,7 @@ class Parse(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "Parse":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> Parse:
         hops = d.get("hops")
         if hops is not None and not (
                 (isinstance(hops, int) and not isinstance(hops, bool) and hops >= 0)
@@ -325,7 +325,7 @@ class EventTime(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "EventTime":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> EventTime:
         return cls(question=_string(_get(d, "question"), "question"),
                    seconds=_number(_get(d, "seconds"), "seconds", minimum=0.0),
                    confidence=_opt(d, "confidence", _prob), **common)
@@ -348,7 +348,7 @@ class ClassAnswer(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "ClassAnswer":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> ClassAnswer:
         return cls(question=_string(_get(d, "question"), "question"),
                    label=_string(_get(d, "label"), "label"),
                    confidence=_opt(d, "confidence", _prob), **common)
@@ -384,7 +384,7 @@ class Detections(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "Detections":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> Detections:
         boxes = _boxes(_get(d, "boxes"), "boxes")
         return cls(frame=int(_number(_get(d, "frame"), "frame", integer=True, minimum=0)),
                    boxes=boxes, scores=_numbers(_get(d, "scores"), "scores", len(boxes)),
@@ -419,7 +419,7 @@ class Choice(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "Choice":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> Choice:
         options = _boxes(_get(d, "options"), "options")
         if len(options) == 0:
             raise LogError("expected at least one option", field="options")
@@ -480,7 +480,7 @@ class Track(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "Track":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> Track:
         raw = _get(d, "boxes")
         if not isinstance(raw, list):
             raise LogError("expected a list of boxes or nulls, one per frame", field="boxes")
@@ -515,7 +515,7 @@ class Occluder(_Record):
         return d
 
     @classmethod
-    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> "Occluder":
+    def _from(cls, d: Mapping[str, Any], common: dict[str, Any]) -> Occluder:
         return cls(frame=int(_number(_get(d, "frame"), "frame", integer=True, minimum=0)),
                    question=_string(_get(d, "question"), "question"), box=_box(_get(d, "box"), "box"),
                    confidence=_opt(d, "confidence", _prob), **common)

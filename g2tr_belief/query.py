@@ -32,7 +32,7 @@ class Relation:
     other object's words or a sub-query."""
 
     kind: str
-    ref: "str | Query"
+    ref: str | Query
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,7 +70,7 @@ class Query:
     def hops(self) -> int:
         return 1 + sum(r.ref.hops for r in self.relations if isinstance(r.ref, Query))
 
-    def with_(self, **kw: object) -> "Query":
+    def with_(self, **kw: object) -> Query:
         return replace(self, **kw)  # type: ignore[arg-type]
 
 

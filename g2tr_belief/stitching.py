@@ -144,7 +144,7 @@ def stitch_tracks(tracks: Sequence[TrackView],
         members[ri] |= members.pop(rj)
     out: list[TrackView] = []
     ids: dict[int, int] = {}
-    for root, group in sorted(members.items()):
+    for _root, group in sorted(members.items()):
         parts = [tracks[k] for k in sorted(group)]
         v = parts[0] if len(parts) == 1 else merge_views(parts)
         out.append(v)
