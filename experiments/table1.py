@@ -41,7 +41,8 @@ def _jobs(truths: Sequence[Any], seeds: int) -> list[tuple[int, int, int]]:
             for s in range(seeds)]
 
 
-def _run_job(truth: Any, ti: int, qi: int, s: int, parser: str) -> dict[str, Any]:
+def _run_job(truth: Any, ti: int, qi: int, s: int, parser: str,
+             misspecification: float = 0.0) -> dict[str, Any]:
     from experiments.methods.g2tr import ground, ground_dtvg
     from models.calibrate import iou_inclusive
     from models.engine_cards import engine_cards
@@ -59,7 +60,11 @@ def _run_job(truth: Any, ti: int, qi: int, s: int, parser: str) -> dict[str, Any
     query = parse(q.instruction)
     out: dict[str, Any] = {"scene": ti, "query": qi, "seed": s, "tags": list(q.tags)}
     t0 = time.perf_counter()
-    post = Belief.from_log(log, cards=engine_cards()).posterior(query)
+    from g2tr_belief import BeliefParams
+    from g2tr_belief.posterior import PosteriorParams
+
+    params = BeliefParams(posterior=PosteriorParams(misspecification=misspecification))
+    post = Belief.from_log(log, cards=engine_cards(), params=params).posterior(query)
     answers = {"belief": post.to_dict()}
     out["belief_s"] = time.perf_counter() - t0
     answers["g2tr"] = ground(log, query)
@@ -111,7 +116,8 @@ def _summary(rows: Sequence[dict[str, Any]], seeds: int) -> dict[str, Any]:
 
 
 def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = None,
-               corpus_seed: int = 0, parser: str = "rules", write: bool = True) -> dict[str, Any]:
+               corpus_seed: int = 0, parser: str = "rules", write: bool = True,
+               misspecification: float = 0.0) -> dict[str, Any]:
     """Run the study; see the module docstring. ``scheduler``: a dask scheduler address, or
     ``"local"`` for a local two-worker cluster (needs ``dask[distributed]``); in-process when
     ``None``."""
@@ -121,7 +127,8 @@ def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = None,
     truths = like_paper_truths(pairs, corpus_seed)
     jobs = _jobs(truths, seeds)
     if scheduler is None:
-        rows = [_run_job(truths[ti], ti, qi, s, parser) for ti, qi, s in jobs]
+        rows = [_run_job(truths[ti], ti, qi, s, parser, misspecification)
+                for ti, qi, s in jobs]
     else:
         try:
             from dask.distributed import Client, LocalCluster
@@ -131,7 +138,8 @@ def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = None,
         cluster = LocalCluster(n_workers=2, threads_per_worker=1) if scheduler == "local" \
             else None
         with Client(cluster if cluster is not None else scheduler) as client:
-            futs = [client.submit(_run_job, truths[ti], ti, qi, s, parser, pure=False)
+            futs = [client.submit(_run_job, truths[ti], ti, qi, s, parser, misspecification,
+                                  pure=False)
                     for ti, qi, s in jobs]
             rows = client.gather(futs)
         if cluster is not None:
@@ -143,8 +151,11 @@ def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = None,
                                    "MI": 64.87}, "dtvg": {"overall": 42.15},
                           "rtvg": {"overall": 44.81}},
                 "wall_s": round(time.perf_counter() - t0, 1),
+                "misspecification": misspecification,
                 "command": f"python -m experiments.table1 --pairs {pairs} --seeds {seeds} "
-                           f"--corpus-seed {corpus_seed} --parser {parser}"})
+                           f"--corpus-seed {corpus_seed} --parser {parser}"
+                           + (f" --misspecification {misspecification}"
+                              if misspecification else "")})
     if write:
         _write(out)
     return out
@@ -186,10 +197,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--corpus-seed", type=int, default=0)
     ap.add_argument("--parser", choices=("rules", "embed"), default="rules")
     ap.add_argument("--scheduler")
+    ap.add_argument("--misspecification", type=float, default=0.0,
+                    help="PosteriorParams.misspecification: mass for 'the evidence models are "
+                         "wrong' (calibration of p)")
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    out = run_table1(a.pairs, a.seeds, a.scheduler, a.corpus_seed, a.parser, not a.no_write)
+    out = run_table1(a.pairs, a.seeds, a.scheduler, a.corpus_seed, a.parser, not a.no_write,
+                     a.misspecification)
     print(json.dumps(out) if a.json else json.dumps(out["methods"], indent=2))
     return 0
 

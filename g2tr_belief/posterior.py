@@ -45,6 +45,7 @@ class PosteriorParams:
     same_box_iou: float = 0.9  # boxes this similar are one answer
     same_event_s: float = 0.5  # events starting this close together are one interaction
     p_unseen: float = 0.02  # prior that the wanted object is none of those ever tracked
+    misspecification: float = 0.0  # mass kept for "the evidence models are wrong"
 
 
 @dataclass(frozen=True, slots=True)
@@ -324,6 +325,13 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         with np.errstate(divide="ignore"):
             event_lp = normalise(np.log(lik) + flat_time)
     target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp)}
+    p_unseen_post = math.exp(unseen_lp) if n else 0.0
+    lam = p.misspecification
+    if lam > 0 and n:
+        # the likelihood models are approximations: with probability `lam` they are wrong and
+        # the answer is any of the objects, which keeps `p` honest about that (calibration)
+        target_p = {k: (1 - lam) * v + lam / n for k, v in target_p.items()}
+        p_unseen_post *= 1 - lam
     # carriers at the answer frame, and mass over coinciding boxes
     groups: list[dict[str, object]] = []
     carriers: dict[int, dict[int | str, float]] = {}
@@ -343,8 +351,8 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                 b = by_id[c].box_at(frame) if isinstance(c, int) else None
                 box = None if b is None else tuple(float(x) for x in b)
             _add(groups, k, c, box, mass, p.same_box_iou)
-    if n and math.exp(unseen_lp) > 0:
-        _add(groups, UNSEEN, GONE, None, math.exp(unseen_lp), p.same_box_iou)
+    if n and p_unseen_post > 0:
+        _add(groups, UNSEEN, GONE, None, p_unseen_post, p.same_box_iou)
     groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
     cands = tuple(Candidate(id="unseen" if g["top"] == UNSEEN else f"t{g['top']}",
                             p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
