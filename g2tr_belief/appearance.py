@@ -72,7 +72,7 @@ class FrameReader:
             if not ok:
                 self._last = None
                 return None
-            self._last = img
+            self._last = np.asarray(img, dtype=np.uint8)
         return self._last
 
     def check(self, n_frames: int, size: tuple[int, int] | None = None) -> None:

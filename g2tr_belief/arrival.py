@@ -138,18 +138,25 @@ def part_of(tracks: Mapping[int, TrackView], arr: Mapping[int, Arrival], fps: fl
     ``together_s`` of it (parts of one object: the whole's box answers for them)."""
     ids = sorted(arr)
     out: dict[int, int] = {}
-    boxes = {k: tracks[k].box_at(tracks[k].last_seen) for k in ids}
-    area = {k: float((b[2] - b[0]) * (b[3] - b[1])) for k, b in boxes.items() if b is not None}
+    boxes: dict[int, NDArray[np.float64]] = {}
+    for k in ids:
+        last_box = tracks[k].box_at(tracks[k].last_seen)
+        if last_box is not None:
+            boxes[k] = last_box
+    ids = [k for k in ids if k in boxes]
+    area = {k: float((bx[2] - bx[0]) * (bx[3] - bx[1])) for k, bx in boxes.items()}
     w = int(round(together_s * fps))
     for a in ids:
-        best, best_area = None, np.inf
-        for b in ids:
-            if a == b or area[b] <= 1.4 * area[a]:
+        best: int | None = None
+        best_area = np.inf
+        for other in ids:
+            if a == other or area[other] <= 1.4 * area[a]:
                 continue
-            if abs(arr[a].frame - arr[b].frame) > w:
+            if abs(arr[a].frame - arr[other].frame) > w:
                 continue
-            if _inside_share(boxes[a][None], boxes[b])[0] >= inside and area[b] < best_area:
-                best, best_area = b, area[b]
+            if _inside_share(boxes[a][None], boxes[other])[0] >= inside and \
+                    area[other] < best_area:
+                best, best_area = other, area[other]
         if best is not None:
             out[a] = best
     # follow chains to the outermost whole

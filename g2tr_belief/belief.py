@@ -211,7 +211,8 @@ class Belief:
             ext_app = det.extra.get("appearance")
             ext_ids = det.extra.get("ids")
             for i in range(len(det.boxes)):
-                cls_word, col = _split_label(det.labels[i])
+                cls_word, split_col = _split_label(det.labels[i])
+                col: str | tuple[str, ...] | None = split_col
                 if cls_word in HAND_LABELS:
                     self._hands.setdefault(frame, []).append([float(x) for x in det.boxes[i]])
                     continue
@@ -281,11 +282,11 @@ class Belief:
             self._saw_dense = True
         self._frame_boxes[frame] = B.copy()
         for i, tid in enumerate(res.det_track):
-            col = colors[i]
-            if tid < 0 or col is None:
+            named = colors[i]
+            if tid < 0 or named is None:
                 continue
             c = self._colors[int(tid)]
-            names = (col,) if isinstance(col, str) else col
+            names = (named,) if isinstance(named, str) else named
             for rank, name in enumerate(names):  # a second colour word counts half
                 c[name] = c.get(name, 0.0) + (1.0 if rank == 0 else 0.5)
 

@@ -89,22 +89,24 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                 [max(tv.colors.get(c, 0.0), 0.03) if tv.colors else 0.1 for tv in tracks]))
     for side in ("left", "right"):
         if side in query.attributes:
-            xs = np.array([box_centre(tv.box_at(tv.last_seen))[0] if tv.n_seen else np.nan
-                           for tv in tracks])
+            last = [tv.box_at(tv.last_seen) for tv in tracks]
+            xs = np.array([np.nan if b is None else float(box_centre(b)[0]) for b in last])
             # a soft ranking among the tracks that fit the other evidence so far
-            base = sum(out.values()) if out else np.zeros(n)
+            base = np.zeros(n)
+            for v in out.values():
+                base = base + v
             order = np.argsort(xs if side == "left" else -xs)
             lik = np.full(n, 0.05)
             plausible = [i for i in order if np.isfinite(xs[i]) and base[i] > base.max() - 2.0]
             for rank, i in enumerate(plausible):
                 lik[i] = max(0.9 * 0.25 ** rank, 0.05)
             out[f"'{side}'"] = np.log(lik)
-    for i, (ans, card) in enumerate(ev.class_answers):
-        ll = np.array([label_loglik(ans.label, _syn_logp(tv, ans.label), card.accuracy,
-                                    card.n_alternatives) if tv.class_logp else 0.0
+    for i, (ans, ccard) in enumerate(ev.class_answers):
+        ll = np.array([label_loglik(ans.label, _syn_logp(tv, ans.label), ccard.accuracy,
+                                    ccard.n_alternatives) if tv.class_logp else 0.0
                        for tv in tracks])
         out[f"class answer '{ans.label}' ({ans.source}) #{i}"] = ll - ll.max()
-    for i, (ch, card) in enumerate(ev.choices):
+    for i, (ch, chcard) in enumerate(ev.choices):
         boxes = [tv.box_at(ch.frame) for tv in tracks]
         matched = np.full(n, -1, dtype=np.int64)
         have = [k for k, b in enumerate(boxes) if b is not None
@@ -112,12 +114,12 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
         if have:
             iou = iou_matrix(np.array([boxes[k] for k in have]), ch.options)
             for r, k in enumerate(have):
-                c = int(np.argmax(iou[r]))
-                if iou[r, c] >= min_iou:
-                    matched[k] = c
+                opt = int(np.argmax(iou[r]))
+                if iou[r, opt] >= min_iou:
+                    matched[k] = opt
         out[f"choice of option {ch.chosen} at frame {ch.frame} ({ch.source}) #{i}"] = \
-            choice_loglik(matched, ch.chosen, len(ch.options), card)
-    for i, (det, card) in enumerate(ev.phrases):
+            choice_loglik(matched, ch.chosen, len(ch.options), chcard)
+    for i, (det, dcard) in enumerate(ev.phrases):
         # A phrase that is only a class word ("cup") says which objects are cups, which the
         # detector stream already tells; a referring expression ("the yellow cube in the middle")
         # points at one object, like a choice among the objects visible then.
@@ -132,10 +134,10 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
         # one box) share the pointing, so the order of boxes and tracks cannot matter
         top = np.flatnonzero(det.scores >= det.scores.max() - 1e-12)
         n_opts = max(len(have), 2)
-        card_c = ChoiceCard(card.referring_accuracy)
+        card_c = ChoiceCard(dcard.referring_accuracy)
         per_box = []
-        for b in top:
-            iou = iou_matrix(np.array([boxes[k] for k in have]), det.boxes[b][None])[:, 0]
+        for bi in top:
+            iou = iou_matrix(np.array([boxes[k] for k in have]), det.boxes[bi][None])[:, 0]
             matched = np.full(n, -1, dtype=np.int64)
             matched[have] = 1  # shown, not pointed at
             hits = [have[r] for r in np.flatnonzero((iou >= min_iou) &

@@ -184,7 +184,7 @@ def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[in
         lp = lp + np.array([interval_logmass(time_ll, s.start - pad, s.end + pad) for s in segs])
     for rel in query.relations:
         if rel.kind == "near" and isinstance(rel.ref, str):
-            w = []
+            rw: list[float] = []
             for s in segs:
                 me = tracks[s.track].box_at(s.end)
                 best = 0.03
@@ -198,27 +198,27 @@ def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[in
                                                 max(me[1] - ob[3], ob[1] - me[3], 0))))
                     scale = max(math.sqrt((me[2] - me[0]) * (me[3] - me[1])), 10.0)
                     best = max(best, _words_match(tv, rel.ref) * math.exp(-g / scale))
-                w.append(math.log(best))
-            lp = lp + np.array(w)
+                rw.append(math.log(best))
+            lp = lp + np.array(rw)
         elif rel.kind in ("replaced", "source") and isinstance(rel.ref, str):
-            w = []
+            rw = []
             for s in segs:
                 if rel.kind == "source":
                     v = _words_match(tracks[s.track], rel.ref)
                 else:
                     v = sum(q * _words_match(tracks[k], rel.ref) for k, q in s.partners.items()) \
                         if s.partner_kind == "replaced" else 0.0
-                w.append(math.log(max(v, 0.03)))
-            lp = lp + np.array(w)
+                rw.append(math.log(max(v, 0.03)))
+            lp = lp + np.array(rw)
         elif rel.kind in ("after", "before") and sub is not None:
-            w = []
+            rw = []
             for s in segs:
                 if rel.kind == "after":
                     m = sum(q for s2, q in sub if s2.end <= s.start + fps)
                 else:
                     m = sum(q for s2, q in sub if s2.start >= s.end - fps)
-                w.append(math.log(max(m, 0.03)))
-            lp = lp + np.array(w)
+                rw.append(math.log(max(m, 0.03)))
+            lp = lp + np.array(rw)
     return lp
 
 
@@ -348,8 +348,8 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
             if c == GONE:
                 box = None
             else:
-                b = by_id[c].box_at(frame) if isinstance(c, int) else None
-                box = None if b is None else tuple(float(x) for x in b)
+                cb = by_id[c].box_at(frame) if isinstance(c, int) else None
+                box = None if cb is None else tuple(float(x) for x in cb)
             _add(groups, k, c, box, mass, p.same_box_iou)
     if n and p_unseen_post > 0:
         _add(groups, UNSEEN, GONE, None, p_unseen_post, p.same_box_iou)

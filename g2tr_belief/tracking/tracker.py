@@ -310,8 +310,8 @@ try:  # The batched LAPACK gufuncs without numpy.linalg's per-call wrapper (2-3x
 
     _inv(np.eye(4)[None])
 except Exception:  # pragma: no cover - other numpy layouts
-    _inv = np.linalg.inv
-    _det = np.linalg.det
+    _inv = np.linalg.inv  # type: ignore[assignment]
+    _det = np.linalg.det  # type: ignore[assignment]
 
 
 class MultiObjectTracker:
