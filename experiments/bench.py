@@ -135,7 +135,7 @@ def mot_quality(truth: FloatArray, reported: Sequence[tuple[NDArray[np.int64], F
         free_g = [g for g in range(N) if g not in pairs]
         free_c = np.flatnonzero(~used)
         if free_g and free_c.size:
-            sub = iou[np.ix_(free_g, free_c)]
+            sub = iou[np.ix_(np.asarray(free_g), free_c)]
             r, c = linear_sum_assignment(-sub)
             for rr, cc in zip(r.tolist(), c.tolist(), strict=True):
                 if sub[rr, cc] >= iou_min:
@@ -264,7 +264,7 @@ def _belief_figures(stream: Stream, repeats: int) -> dict[str, Any]:
     n = len(stream.boxes)
     video = VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)), n_frames=n)
     recs = [Detections(source="bench", frame=f, boxes=b, scores=sc, labels=("cup",) * len(b))
-            for f, (b, sc) in enumerate(zip(stream.boxes, stream.scores))]
+            for f, (b, sc) in enumerate(zip(stream.boxes, stream.scores, strict=True))]
     fps, query = [], []
     for _ in range(repeats):
         b = Belief(video)

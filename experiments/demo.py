@@ -14,9 +14,10 @@ import sys
 import textwrap
 import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, cast
 
 import numpy as np
+from numpy.typing import NDArray
 
 import models
 import scenes
@@ -164,10 +165,10 @@ def shell_game_frames(out_dir: Path, *, source: str = "simulated", seed: int = 0
     want = set(frames)
     shots: list[np.ndarray] = []
     paths: list[Path] = []
-    last = None
+    last: NDArray[np.uint8] | None = None
     for f in range(tl.n_frames):
         ok, img = cap.read()
-        last = img if ok else last
+        last = cast("NDArray[np.uint8]", img) if ok else last
         if f in want:
             im = r.frame(f, last, final=(f == tl.n_frames - 1))
             if full:

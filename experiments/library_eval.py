@@ -26,6 +26,7 @@ from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -124,8 +125,11 @@ def evaluate(scene_dirs: Sequence[Path], sources: Sequence[str], seeds: int,
                         dt = t_obs + time.perf_counter() - t1
                         r = QueryResult(scene=d.name, query=qi, instruction=q["instruction"],
                                         verb=verb, source=src, seed=seed, method=m,
-                                        iou=iou_inclusive(out.get("box"), q["answer_box"]),
-                                        p=float(out.get("p") or 0.0), seconds=dt)
+                                        iou=iou_inclusive(
+                                            cast("Sequence[float] | None", out.get("box")),
+                                            q["answer_box"]),
+                                        p=float(cast("float | None", out.get("p")) or 0.0),
+                                        seconds=dt)
                         results.append(r)
                         if progress:
                             print(f"{d.name:18s} q{qi} {src:9s} s{seed} {m:6s} "

@@ -25,9 +25,11 @@ import math
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cv2
+import numpy as np
+from numpy.typing import NDArray
 
 from g2tr_belief.belief import Belief
 from g2tr_belief.observations import read_log
@@ -206,13 +208,13 @@ def build_run_report(run_dir: str | os.PathLike[str], *, overlay: bool = True,
 
 
 def _final_frame_png(tl: Timeline, video: Path | None) -> bytes:
-    img = None
+    img: NDArray[np.uint8] | None = None
     if video is not None:
         cap = cv2.VideoCapture(str(video))
         cap.set(cv2.CAP_PROP_POS_FRAMES, tl.n_frames - 1)
         ok, got = cap.read()
         cap.release()
-        img = got if ok else None
+        img = cast("NDArray[np.uint8]", got) if ok else None
     frame = OverlayRenderer(tl).frame(tl.n_frames - 1, img, final=True)
     ok, buf = cv2.imencode(".png", frame)
     if not ok:  # pragma: no cover - PNG encoding of a uint8 image does not fail

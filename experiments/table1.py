@@ -65,7 +65,7 @@ def _run_job(truth: Any, ti: int, qi: int, s: int, parser: str,
 
     params = BeliefParams(posterior=PosteriorParams(misspecification=misspecification))
     post = Belief.from_log(log, cards=engine_cards(), params=params).posterior(query)
-    answers = {"belief": post.to_dict()}
+    answers: dict[str, dict[str, Any]] = {"belief": post.to_dict()}
     out["belief_s"] = time.perf_counter() - t0
     answers["g2tr"] = ground(log, query)
     answers["dtvg"] = ground_dtvg(log, query)
@@ -100,7 +100,7 @@ def _summary(rows: Sequence[dict[str, Any]], seeds: int) -> dict[str, Any]:
     edges = np.linspace(0, 1, 11)
     bins = []
     ece = 0.0
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         sel = (p >= lo) & ((p < hi) | (hi == 1.0))
         if sel.any():
             bins.append({"p_lo": round(lo, 1), "p_hi": round(hi, 1), "n": int(sel.sum()),

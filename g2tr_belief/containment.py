@@ -192,7 +192,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         lw = lw - np.logaddexp.reduce(lw)
         hyps = tuple(sorted((Holder(int(k[3:]), float(np.exp(v)), "as")
                              if isinstance(k, str) and k.startswith("as:")
-                             else Holder(k, float(np.exp(v))) for k, v in zip(keys, lw)),
+                             else Holder(k, float(np.exp(v)))
+                             for k, v in zip(keys, lw, strict=True)),
                             key=lambda h: -h.p))
         out[tv.id] = HolderBelief(track=tv.id, hypotheses=hyps, since=t0, log_evidence=evidence)
     return out

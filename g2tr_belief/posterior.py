@@ -234,7 +234,7 @@ def segment_posterior(segs: Sequence[Segment], query: Query, tracks: Mapping[int
                                    for k, q in role_distribution(s, query.verb, query.role).items()]
                                   or [-np.inf]) for s in segs])
     post = normalise(lp + role_lp)
-    return [(s, float(math.exp(v))) for s, v in zip(segs, post) if np.isfinite(v)]
+    return [(s, float(math.exp(v))) for s, v in zip(segs, post, strict=True) if np.isfinite(v)]
 
 
 def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
@@ -256,7 +256,7 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     id_ll = np.zeros(n)
     for v in contributions.values():
         id_ll = id_ll + v
-    id_logp = {k: float(v) for k, v in zip(ids, id_ll)}
+    id_logp = {k: float(v) for k, v in zip(ids, id_ll, strict=True)}
     # "None of the tracked objects": the wanted thing was never seen. It fits the user's class
     # word as well as any track can, and gets the least support any track got from every other
     # answer (those pointed at objects that were seen).
@@ -308,14 +308,14 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         target_lp = np.full(n + 1, -np.inf)
         seg_mass = np.zeros(len(segs))
         none_mass = 0.0
-        for (si, ti, _), v in zip(joint, jl):
+        for (si, ti, _), v in zip(joint, jl, strict=True):
             target_lp[ti] = np.logaddexp(target_lp[ti], v)
             if si >= 0:
                 seg_mass[si] += math.exp(v)
             else:
                 none_mass += math.exp(v)
         target_lp, unseen_lp = target_lp[:-1], float(target_lp[-1])
-        seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass)]
+        seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]
         # event frame: each segment spreads its mass over its padded span, times the answers
         lik = np.full(n_frames, none_mass / n_frames)
         for s, m in seg_post:
@@ -324,7 +324,7 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                 lik[a:b + 1] += m / (b - a + 1)
         with np.errstate(divide="ignore"):
             event_lp = normalise(np.log(lik) + flat_time)
-    target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp)}
+    target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp, strict=True)}
     p_unseen_post = math.exp(unseen_lp) if n else 0.0
     lam = p.misspecification
     if lam > 0 and n:

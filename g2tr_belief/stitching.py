@@ -49,7 +49,7 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
         return [tv]
     edges = [int(tv.frames[0])] + [int(f[k + 1]) for k in cut] + [int(tv.frames[-1]) + 1]
     out = []
-    for n, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+    for n, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
         m = (tv.frames >= lo) & (tv.frames < hi)
         if not m.any() or not tv.seen[m].any():
             continue
@@ -96,7 +96,7 @@ def merge_views(parts: Sequence[TrackView]) -> TrackView:
     w /= w.sum()
     cls: dict[str, float] = {}
     col: dict[str, float] = {}
-    for wi, p in zip(w, parts):
+    for wi, p in zip(w, parts, strict=True):
         for c in p.class_logp:
             cls[c] = cls.get(c, 0.0) + wi * p.class_p(c)
         for c, v in p.colors.items():

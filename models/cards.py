@@ -299,7 +299,8 @@ def load_cards(card_dir: str | Path = CARD_DIR,
     out: dict[str, Any] = {}
     for slot, fname in CARD_FILES.items():
         card = load_card(d / fname, (overrides or {}).get(slot))
-        want = {"event_localizer": EventLocalizerCard, "vlm": VLMCard, "grounder": GrounderCard,
+        want: type[_Card] = {"event_localizer": EventLocalizerCard, "vlm": VLMCard,
+                             "grounder": GrounderCard,
                 "tracker": TrackerCard, "describe_grounder": DescribeGrounderCard}[slot]
         if not isinstance(card, want):
             raise NoiseCardError(f"expected role {want.role!r}, got {card.role!r}",

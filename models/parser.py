@@ -315,12 +315,12 @@ def parse_detailed(text: str) -> ParseDetail:
     if q.object_class is None:
         nouns = _object_nouns(low)
         if nouns:
-            keys, bank = _class_bank()
-            sims = bank @ _encode([f"a {n}" for n in nouns]).T  # (prototypes, nouns)
-            j = np.unravel_index(int(np.argmax(sims)), sims.shape)
-            cscore = float(sims[j])
+            class_keys, class_bank = _class_bank()
+            csims = class_bank @ _encode([f"a {n}" for n in nouns]).T  # (prototypes, nouns)
+            j = np.unravel_index(int(np.argmax(csims)), csims.shape)
+            cscore = float(csims[j])
             if cscore >= CLASS_THRESHOLD:
-                q = replace(q, object_class=keys[j[0]])
+                q = replace(q, object_class=class_keys[j[0]])
                 class_from = "embedding"
     implied = None
     if q.object_class is None and q.verb is not None:

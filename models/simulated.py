@@ -32,7 +32,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -381,7 +381,8 @@ class _Sim:
             wrong = [j for j in range(n) if objs[j] != intended]
             if not wrong:
                 return right
-            look = [j for j in wrong if objs[j] is not None and self.lookalike(objs[j], intended)]
+            look = [j for j in wrong
+                    if objs[j] is not None and self.lookalike(cast(str, objs[j]), intended)]
             if look and r.random() < c.choice_lookalike_p:
                 return look[int(r.integers(len(look)))]
             return wrong[int(r.integers(len(wrong)))]
@@ -389,7 +390,7 @@ class _Sim:
             return None
         if intended is not None:
             same = [j for j in range(n) if objs[j] is not None and
-                    self.t.objects[objs[j]].cls == self.t.objects[intended].cls]
+                    self.t.objects[cast(str, objs[j])].cls == self.t.objects[intended].cls]
             if same:
                 return same[int(r.integers(len(same)))]
         return int(r.integers(n))
@@ -509,7 +510,8 @@ class _Sim:
                 raw = self.ground(word, f)
                 kept = [d for d in raw if d.label == word.lower() and
                         d.score >= p.score_threshold]
-                reply, extra = "", {STEP: "ground_occluder" if partial else "ground"}
+                reply = ""
+                extra: dict[str, Any] = {STEP: "ground_occluder" if partial else "ground"}
                 choice_rec = None
                 if len(kept) > 1:
                     intended = holder if partial else self.intended(interval)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import cast
 
 import cv2
 import numpy as np
@@ -189,10 +190,10 @@ def _sprite_cached(cls: str, shape: str, color: str, w: int, h: int, inverted: b
             img[tape] = 0.5 * img[tape] + 0.5 * np.array([200, 215, 225], np.float32)
         else:
             t = 0.12
-            inner = (uu > t) & (uu < 1 - t) & (vv > t) & (vv < 1 - t)
+            inner_m = (uu > t) & (uu < 1 - t) & (vv > t) & (vv < 1 - t)
             top_wall = (vv <= t) | (uu <= t)
-            img[top_wall & ~inner] = col * 1.1 + 10
-            img[inner] = col * 0.5 * _shade(w, h, 0.3)[inner]
+            img[top_wall & ~inner_m] = col * 1.1 + 10
+            img[inner_m] = col * 0.5 * _shade(w, h, 0.3)[inner_m]
     elif cls == "ball":
         img *= _radial(w, h)
         hl = np.sqrt((uu - 0.34) ** 2 + (vv - 0.32) ** 2) < 0.09
@@ -240,8 +241,8 @@ def _sprite_cached(cls: str, shape: str, color: str, w: int, h: int, inverted: b
             cv2.circle(img, (int(w * spiral_x), y), max(1, min(w, h) // 28), (70, 70, 70), -1)
         cv2.rectangle(img, (int(w * 0.3), int(h * 0.18)), (int(w * 0.85), int(h * 0.36)),
                       (240, 240, 240), -1)
-        for y in (0.24, 0.30):
-            cv2.line(img, (int(w * 0.35), int(h * y)), (int(w * 0.78), int(h * y)),
+        for yf in (0.24, 0.30):
+            cv2.line(img, (int(w * 0.35), int(h * yf)), (int(w * 0.78), int(h * yf)),
                      (120, 120, 120), 1)
     elif cls in ("cloth", "towel", "rag"):
         yy, xx = np.mgrid[0:h, 0:w]
@@ -316,7 +317,7 @@ def table_texture(width: int, height: int, rng: np.random.Generator) -> U8:
              + 3.0 * np.sin(y * 1.7 + x * 0.004 + ph[2])
              + 2.0 * np.sin(x * 0.03 + y * 0.2 + ph[3]))
     fine = rng.normal(0, 2.0, (height, width)).astype(np.float32)
-    fine = cv2.GaussianBlur(fine, (0, 0), sigmaX=3.0, sigmaY=0.6)
+    fine = cast("NDArray[np.float32]", cv2.GaussianBlur(fine, (0, 0), sigmaX=3.0, sigmaY=0.6))
     lum = 172 + tone + grain + fine * 2
     seam = (((y + offset) % plank_h) < 1.5).astype(np.float32)
     lum = lum - 35 * seam
@@ -360,7 +361,7 @@ def hand_polygons(hand: Hand) -> list[NDArray[np.int32]]:
     ang = float(np.degrees(np.arctan2(d[1], d[0])))
     palm = cv2.ellipse2Poly((int(round(c[0])), int(round(c[1]))),
                             (int(PALM[0]), int(PALM[1])), int(round(ang)), 0, 360, 15)
-    polys = [np.round(arm).astype(np.int32), palm.astype(np.int32)]
+    polys = [np.round(arm).astype(np.int32), cast("NDArray[np.int32]", palm).astype(np.int32)]
     for k, off in enumerate((-0.72, -0.25, 0.22, 0.66)):
         base = c + d * PALM[0] * 0.7 + p * PALM[1] * off
         length = (14, 17, 16, 12)[k]

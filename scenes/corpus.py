@@ -38,7 +38,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -253,7 +253,7 @@ class _Gen:
         raise ValueError(verb)
 
     def apply(self, a: dict[str, Any]) -> None:
-        v, o, t = a["verb"], a["object"], a.get("target")
+        v, o, t = a["verb"], a["object"], cast(str, a.get("target"))
         if v == "take_out":
             self.pos[o] = self.where(t)
             del self.holder[o]
@@ -437,10 +437,10 @@ def _descriptions(f: _Facts, rng: np.random.Generator) -> list[_Desc]:
                 best = sorted(cands, key=lambda k: d[k])
                 if best and best[0] == i and (len(best) == 1 or d[best[1]] - d[i] > 60) \
                         and d[i] < 200:
-                    w = str(rng.choice([f"the {np_} next to the {ref}",
-                                        f"the {np_} nearest the {ref}",
-                                        f"the {np_} beside the {ref}"]))
-                    out.append(_Desc(w, 2, "near", frozenset([i])))
+                    near = str(rng.choice([f"the {np_} next to the {ref}",
+                                           f"the {np_} nearest the {ref}",
+                                           f"the {np_} beside the {ref}"]))
+                    out.append(_Desc(near, 2, "near", frozenset([i])))
                 left = [k for k in cands if f.cx[k] < f.cx[j] - 30]
                 if left == [i]:
                     out.append(_Desc(f"the {np_} to the left of the {ref}", 2, "left-of",
@@ -548,7 +548,7 @@ def _event_descs(f: _Facts, i: int, out: list[_Desc], rng: np.random.Generator) 
                     match = frozenset(x for q in same for x in (ev[q][1], ev[q][2])
                                       if x in base)
                 else:
-                    match = frozenset(who(ev[q], role) for q in same) & base
+                    match = base.intersection(who(ev[q], role) for q in same)
                 out.append(_Desc(f"the {np_} I {text}", 1, "event", match))
                 if verb == "swap":
                     continue
@@ -576,7 +576,7 @@ def _event_descs(f: _Facts, i: int, out: list[_Desc], rng: np.random.Generator) 
                     if rel == "before" and rng.random() < 0.5:
                         continue  # "before" reads less naturally; use it less
                     seq = [q for q in same if (q > m if rel == "after" else q < m)]
-                    objs = frozenset(who(ev[q], role) for q in seq) & base
+                    objs = base.intersection(who(ev[q], role) for q in seq)
                     ger, past = _event_phrase(f, e1, rng)
                     if rel == "after" and rng.random() < 0.4:
                         t3 = f"the {np_} that I {text} after I {past}"

@@ -17,7 +17,7 @@ import json
 import math
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -81,7 +81,8 @@ class _Painter:
             else:
                 src, _ = sprite(o.cls, o.shape, o.color, base_w, base_h, inverted=inv,
                                 filled=fill, seed=self.obj_seed[i])
-                img = cv2.resize(src, (bw, bh), interpolation=cv2.INTER_LINEAR)
+                img = cast("NDArray[np.uint8]",
+                           cv2.resize(src, (bw, bh), interpolation=cv2.INTER_LINEAR))
                 mask = silhouette(self.kinds[i], bw, bh)
             cx1, cy1 = max(x1, 0), max(y1, 0)
             cx2, cy2 = min(x2, self.W), min(y2, self.H)
@@ -100,14 +101,17 @@ class _Painter:
         g = [1.0 + 0.04 * math.sin(2 * math.pi * t / self.gain_period[0] + self.gain_phase[0])]
         tint = [0.012 * math.sin(2 * math.pi * t / self.gain_period[k] + self.gain_phase[k])
                 for k in (1, 2, 3)]
-        frame = cv2.multiply(frame, (g[0] + tint[0], g[0] + tint[1], g[0] + tint[2], 0.0))
+        frame = cast("NDArray[np.uint8]",
+                     cv2.multiply(frame, (g[0] + tint[0], g[0] + tint[1], g[0] + tint[2], 0.0)))
         dy, dx, ey, ex = (int(v) for v in self.frame_rng.integers(0, self.pad, 4))
-        frame = cv2.add(frame, self.noise_pos[dy:dy + self.H, dx:dx + self.W])
-        frame = cv2.subtract(frame, self.noise_neg[ey:ey + self.H, ex:ex + self.W])
+        frame = cast("NDArray[np.uint8]",
+                     cv2.add(frame, self.noise_pos[dy:dy + self.H, dx:dx + self.W]))
+        frame = cast("NDArray[np.uint8]",
+                     cv2.subtract(frame, self.noise_neg[ey:ey + self.H, ex:ex + self.W]))
         if self.jpeg_quality < 100:
             ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             if ok:
-                frame = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+                frame = cast("NDArray[np.uint8]", cv2.imdecode(buf, cv2.IMREAD_COLOR))
         return frame
 
 
@@ -206,7 +210,7 @@ def render(script: Script | str | Path | dict[str, Any], out_dir: str | Path) ->
     out.mkdir(parents=True, exist_ok=True)
     W, H = sc.size
     path = out / "video.mp4"
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), float(sc.fps), (W, H))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), float(sc.fps), (W, H))
     if not writer.isOpened():
         raise OSError(f"{path}: cannot open an mp4v video writer")
     painter = _Painter(world)

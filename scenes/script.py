@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import jsonschema
 
@@ -361,14 +361,14 @@ def _validate(data: Any, fname: str) -> Script:
             if bx[0] < 0 or bx[1] < 0 or bx[2] > W or bx[3] > H:
                 raise err(f"{p}.to", f"puts {obj.id!r} at {[round(v, 1) for v in bx]}, outside "
                                      f"the {W}x{H} image")
-        region = None
+        region: tuple[float, float, float, float] | None = None
         if "region" in a:
             r = tuple(float(v) for v in a["region"])
             if not (r[0] < r[2] and r[1] < r[3]):
                 raise err(f"{p}.region", "a box needs x1 < x2 and y1 < y2")
             if r[0] < 0 or r[1] < 0 or r[2] > W or r[3] > H:
                 raise err(f"{p}.region", f"leaves the {W}x{H} image")
-            region = r  # type: ignore[assignment]
+            region = cast("tuple[float, float, float, float]", r)
         if verb in ("put_in", "cover"):
             holder = by_id[a["target"]] if verb == "put_in" else obj
             if not holder.container:

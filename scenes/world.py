@@ -293,10 +293,10 @@ class _Sim:
         elif v == "wipe":
             w, h = self.size[o]
             if a.region is not None:
-                r = a.region
-                rc = np.array([(r[0] + r[2]) / 2, (r[1] + r[3]) / 2])
-                ax = max(0.0, (r[2] - r[0] - w) / 2)
-                ay = max(0.0, (r[3] - r[1] - h) / 2)
+                reg = a.region
+                rc = np.array([(reg[0] + reg[2]) / 2, (reg[1] + reg[3]) / 2])
+                ax = max(0.0, (reg[2] - reg[0] - w) / 2)
+                ay = max(0.0, (reg[3] - reg[1] - h) / 2)
             else:
                 rc = p0.copy()
                 ax = min(60.0, p0[0] - w / 2, self.W - p0[0] - w / 2)
@@ -383,7 +383,8 @@ class _Sim:
 
     def commit(self, a: Action, s0: _State, counter: int) -> tuple[_State, int]:
         s = self.pose(a, s0, 1.0).state
-        driven = [self.idx[a.object]] + ([self.idx[a.target]] if a.verb == "swap" else [])
+        driven = [self.idx[a.object]] + ([self.idx[a.target]]
+                                         if a.verb == "swap" and a.target is not None else [])
         for i in driven:
             for j in [i] + s.descendants(i):
                 s.z[j] = counter

@@ -10,6 +10,8 @@ suppresses soft bluish shadows the same way.
 
 from __future__ import annotations
 
+from typing import cast
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -54,7 +56,7 @@ def gain_normalise(frame: NDArray[np.uint8], ref: NDArray[np.uint8],
             near = np.abs(ratio / g0 - 1.0) < 0.25
             gains[c] = float(np.median(ratio[near])) if near.sum() >= 50 else g0
     gains = np.clip(gains, 1.0 / max_gain, max_gain)
-    out = cv2.multiply(frame, np.array([*gains, 0.0]), dtype=cv2.CV_8U)
+    out = cast("NDArray[np.uint8]", cv2.multiply(frame, np.array([*gains, 0.0]), dtype=cv2.CV_8U))
     return out, gains
 
 

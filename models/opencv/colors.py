@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -50,7 +52,8 @@ def color_names(bgr_pixels: NDArray[np.uint8], *, min_share: float = 0.2,
     """
     if len(bgr_pixels) == 0:
         return []
-    hsv = cv2.cvtColor(bgr_pixels.reshape(-1, 1, 3).astype(np.uint8), cv2.COLOR_BGR2HSV)
+    hsv = cast("NDArray[np.uint8]", cv2.cvtColor(bgr_pixels.reshape(-1, 1, 3).astype(np.uint8),
+                                  cv2.COLOR_BGR2HSV))
     ids = pixel_color_ids(hsv.reshape(-1, 3))
     counts = np.bincount(ids, minlength=len(COLOR_NAMES)).astype(np.float64)
     chromatic = counts[3:].sum()

@@ -10,6 +10,7 @@ into the table region, or their skin-coloured ends above it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -113,7 +114,8 @@ def detect_hands(change: NDArray[np.float32], frame: NDArray[np.uint8],
     """
     h, w = change.shape
     fg = (cv2.medianBlur(change, 5) >= threshold).astype(np.uint8)
-    fg = cv2.morphologyEx(fg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
+    fg = cast("NDArray[np.uint8]", cv2.morphologyEx(fg, cv2.MORPH_CLOSE,
+                                   cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9))))
     skin = skin_mask(frame)
     fg = _cut_necks(fg, skin if motion is None else skin | motion, neck_px)
     n, lab, st, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -75,8 +76,9 @@ def object_mask(evidence: NDArray[np.float32], table: NDArray[np.bool_],
         keep &= ~cv2.dilate(arm.astype(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
     lo = ((e >= low) & keep).astype(np.uint8)
     hi = (e >= high) & keep
-    lo = cv2.morphologyEx(lo, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    lo = cv2.morphologyEx(lo, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
+    lo = cast("NDArray[np.uint8]", cv2.morphologyEx(lo, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)))
+    lo = cast("NDArray[np.uint8]", cv2.morphologyEx(lo, cv2.MORPH_CLOSE,
+                                   cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))))
     lo &= keep.astype(np.uint8)
     n, lab, st, _ = cv2.connectedComponentsWithStats(lo, connectivity=8)
     out = np.zeros(lab.shape, dtype=np.int32)

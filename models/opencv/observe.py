@@ -20,6 +20,7 @@ import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import cast
 
 import cv2
 import numpy as np
@@ -135,7 +136,9 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
         lab = to_lab(g)
         labs.append(lab)
         change = object_evidence(lab, ref_lab)
-        gray = cv2.GaussianBlur(cv2.cvtColor(g, cv2.COLOR_BGR2GRAY).astype(np.float32), (5, 5), 0)
+        gray = cast("NDArray[np.float32]",
+                    cv2.GaussianBlur(cv2.cvtColor(g, cv2.COLOR_BGR2GRAY).astype(np.float32),
+                                     (5, 5), 0))
         motion = None if prev_gray is None else np.abs(gray - prev_gray) > 18
         prev_gray = gray
         hands.append(detect_hands(change, g, table, motion))
@@ -157,16 +160,17 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
         sel_a[b + 1:min(hi, b + win) + 1] = True
         before = snapshot(norm, sel_b & quiet)
         after = snapshot(norm, sel_a & quiet)
-        change = None
+        change_mask: NDArray[np.bool_] | None = None
         if before is not None and after is not None:
             ev = cv2.medianBlur(object_evidence(to_lab(after), to_lab(before)), 5)
             m = ((ev >= 1.0) & table).astype(np.uint8)
-            m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-            m = cv2.morphologyEx(m, cv2.MORPH_CLOSE,
-                                 cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
-            change = m.astype(bool)
+            m = cast("NDArray[np.uint8]",
+                     cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)))
+            m = cast("NDArray[np.uint8]", cv2.morphologyEx(m, cv2.MORPH_CLOSE,
+                                          cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))))
+            change_mask = m.astype(bool)
         inter.append(Interaction(start=int(clip.indices[a]), end=int(clip.indices[b]),
-                                 change=change))
+                                 change=change_mask))
     if stable:
         objects = stable_objects(norm, labs, [h.arm for h in hands], table, wood.chroma,
                                  fps=clip.fps, step=step)

@@ -36,6 +36,7 @@ import re
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import cv2
 import numpy as np
@@ -149,7 +150,8 @@ class SceneFrame:
 # ------------------------------------------------------------------------------------------
 
 def _lab(frame: NDArray[np.uint8]) -> NDArray[np.float32]:
-    return cv2.cvtColor(frame.astype(np.float32) * (1.0 / 255.0), cv2.COLOR_BGR2LAB)
+    return cast("NDArray[np.float32]",
+                cv2.cvtColor(frame.astype(np.float32) * (1.0 / 255.0), cv2.COLOR_BGR2LAB))
 
 
 def wood_evidence(frame: NDArray[np.uint8], params: SceneParams = SceneParams()
@@ -162,7 +164,8 @@ def wood_evidence(frame: NDArray[np.uint8], params: SceneParams = SceneParams()
     """
     lab = _lab(frame)
     wood = np.median(lab[:, ::params.row_stride], axis=1, keepdims=True)
-    wood = cv2.GaussianBlur(wood, (1, 3), 0) if wood.shape[0] >= 3 else wood
+    wood = (cast("NDArray[np.float32]", cv2.GaussianBlur(wood, (1, 3), 0))
+            if wood.shape[0] >= 3 else wood)
     d = lab - wood
     dl = np.abs(d[..., 0]) / params.sigma_l
     dc = np.sqrt(d[..., 1] ** 2 + d[..., 2] ** 2) / params.sigma_c
@@ -187,7 +190,7 @@ def _families(frame: NDArray[np.uint8]) -> tuple[NDArray[np.int8], NDArray[np.ui
     spread ``max - min`` of B, G, R (saturation x value / 255) under 25 (dark pixels' hue is
     noise).
     """
-    hsv = cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
+    hsv = cast("NDArray[np.uint8]", cv2.cvtColor(frame, cv2.COLOR_BGR2HSV))
     h, s, v = hsv[..., 0], hsv[..., 1], hsv[..., 2]
     fam = np.select([(h < 6) | (h >= 170), h < 19, h < 34, h < 85, h < 128, h < 150],
                     [0, 1, 2, 3, 4, 5], default=6).astype(np.int8)
@@ -256,7 +259,8 @@ def _hands(skin: NDArray[np.bool_], fg: NDArray[np.bool_], p: SceneParams
     farthest from where the arm enters."""
     h, w = skin.shape
     m = (skin & fg).astype(np.uint8)
-    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7)))
+    m = cast("NDArray[np.uint8]", cv2.morphologyEx(m, cv2.MORPH_CLOSE,
+                                  cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))))
     n, lab, st, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
     arm = np.zeros((h, w), bool)
     boxes: list[list[float]] = []
@@ -298,7 +302,8 @@ def _regions(ev: NDArray[np.float32], arm: NDArray[np.bool_], p: SceneParams
     keep = ~cv2.dilate(arm.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
     lo = ((e >= p.low) & keep).astype(np.uint8)
     lo = cv2.morphologyEx(lo, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
-    lo = cv2.morphologyEx(lo, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)))
+    lo = cast("NDArray[np.uint8]", cv2.morphologyEx(lo, cv2.MORPH_CLOSE,
+                                   cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))))
     lo &= keep.astype(np.uint8)
     hi = e >= p.high
     n, lab, st, _ = cv2.connectedComponentsWithStats(lo, connectivity=4)

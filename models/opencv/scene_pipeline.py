@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -255,16 +255,16 @@ def interactions(stream: SceneStream, max_gap: int = 3) -> list[Interaction]:
         before = max(a - 1, 0)
         after = min(b + 1, T - 1)
         ob, oa = stream.objects[before], stream.objects[after]
-        changes = []
+        changes: list[tuple[int, float, str]] = []
         used = set()
-        for i, o in enumerate(ob):
+        for oi, o in enumerate(ob):
             j, dist = _match(o, oa)
             if j < 0 or dist > 1.5 and _iou(o.box, oa[j].box) < 0.1:
-                changes.append((i, 1.0, "vanished"))
+                changes.append((oi, 1.0, "vanished"))
                 continue
             used.add(j)
             if dist > 0.15:
-                changes.append((i, min(1.0, dist), "moved"))
+                changes.append((oi, min(1.0, dist), "moved"))
         appeared = tuple(j for j in range(len(oa)) if j not in used
                          and all(_iou(oa[j].box, o.box) < 0.5 for o in ob))
         out.append(Interaction(start=int(stream.frames[a]), end=int(stream.frames[b]),
@@ -317,7 +317,7 @@ def localize_event(stream: SceneStream, query: Query) -> tuple[float, Interactio
         n = query.ordinal
         k = active[min(n - 1, len(active) - 1)] if n > 0 else active[max(n, -len(active))]
     else:
-        k = int(max(range(len(inter)), key=lambda i: (round(sc[i], 3), i)))
+        k = int(max(range(len(inter)), key=lambda i: (round(cast(float, sc[i]), 3), i)))
     it = inter[k]
     fps = stream.info.fps
     return (it.start + it.end) / 2.0 / fps, it
@@ -479,7 +479,8 @@ def pipeline_calls(stream: SceneStream, instruction: str) -> list[Any]:
             break
         fr = int(stream.frames[ka])
         out.append(Occluder(source=CHOOSER_SOURCE, frame=fr,
-                            question=f"where did the {word} go?", box=tuple(cover.box),
+                            question=f"where did the {word} go?",
+                            box=cast("tuple[float, float, float, float]", tuple(cover.box)),
                             extra={"step": "occluder"}))
         box = list(cover.box)
     return out

@@ -54,8 +54,8 @@ def _chroma_mode(lab: F32, region: NDArray[np.bool_]) -> NDArray[np.float64]:
     if warm.sum() < 50:
         warm = np.ones_like(a, dtype=bool)
     h, ea, eb = np.histogram2d(a[warm], b[warm], bins=[np.arange(100, 181, 2), np.arange(100, 201, 2)])
-    h = cv2.GaussianBlur(h.astype(np.float32), (5, 5), 1.0)
-    i, j = np.unravel_index(int(np.argmax(h)), h.shape)
+    hs = cv2.GaussianBlur(h.astype(np.float32), (5, 5), 1.0)
+    i, j = np.unravel_index(int(np.argmax(hs)), hs.shape)
     return np.array([ea[i] + 1.0, eb[j] + 1.0])
 
 
@@ -69,9 +69,9 @@ def _smooth_fill(lab: F32, mask: NDArray[np.bool_], sigma: float) -> tuple[F32, 
     num = cv2.GaussianBlur(small, (0, 0), s)
     den = cv2.GaussianBlur(m, (0, 0), s)
     img = num / np.maximum(den, 1e-6)[..., None]
-    img = cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)
+    full = cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)
     den = cv2.resize(den, (w, h), interpolation=cv2.INTER_LINEAR)
-    return img.astype(np.float32), den.astype(np.float32)
+    return full.astype(np.float32), den.astype(np.float32)
 
 
 def fit_wood(lab: F32, *, chroma_radius: float = 7.0, sigma: float = 24.0,

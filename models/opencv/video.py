@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -130,15 +131,17 @@ def read_video(path: str | os.PathLike[str], *, max_width: int = 640, stride: in
         size: tuple[int, int] | None = None
         scale = 1.0
         while True:
-            ok, f = cap.read()
-            if not ok or f is None:
+            ok, got = cap.read()
+            if not ok or got is None:
                 break
+            f = cast("NDArray[np.uint8]", got)
             if size is None:
                 size = (int(f.shape[1]), int(f.shape[0]))
                 scale = min(1.0, max_width / size[0])
             if scale < 1.0:
-                f = cv2.resize(f, (round(size[0] * scale), round(size[1] * scale)),
-                               interpolation=cv2.INTER_AREA)
+                f = cast("NDArray[np.uint8]",
+                         cv2.resize(f, (round(size[0] * scale), round(size[1] * scale)),
+                                    interpolation=cv2.INTER_AREA))
             if n % stride == 0:
                 kept.append(f)
                 idx.append(n)
