@@ -24,25 +24,13 @@ import scenes
 from experiments.report_cli import build_run_report, save_run
 from g2tr_belief.belief import Belief
 from g2tr_belief.observations import read_log
+from g2tr_belief.tracking.association import box_iou_inclusive
 from g2tr_belief.viz.progress import progress
 from models.truth import load_truth
 
 __all__ = ["run_demo", "box_iou_inclusive", "RIGHT_IOU"]
 
 RIGHT_IOU = 0.7  # the paper's threshold
-
-
-def box_iou_inclusive(a: Any, b: Any) -> float:
-    """IoU of two ``[x1, y1, x2, y2]`` boxes with pixel-inclusive sizes (``x2 - x1 + 1``)."""
-    ax1, ay1, ax2, ay2 = (float(v) for v in a)
-    bx1, by1, bx2, by2 = (float(v) for v in b)
-    iw = min(ax2, bx2) - max(ax1, bx1) + 1
-    ih = min(ay2, by2) - max(ay1, by1) + 1
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    ua = (ax2 - ax1 + 1) * (ay2 - ay1 + 1) + (bx2 - bx1 + 1) * (by2 - by1 + 1) - inter
-    return float(inter / ua)
 
 
 def _observe(scene_dir: Path, qi: int, seed: int) -> tuple[Path, str, str | None]:

@@ -30,6 +30,8 @@ from typing import cast
 
 import numpy as np
 
+from g2tr_belief.tracking.association import box_iou_inclusive as iou_inclusive
+
 __all__ = ["QueryResult", "iou_inclusive", "render_library", "evaluate", "format_table", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,19 +55,6 @@ class QueryResult:
     @property
     def right(self) -> bool:
         return self.iou >= 0.7
-
-
-def iou_inclusive(a: Sequence[float] | None, b: Sequence[float] | None) -> float:
-    """IoU of two ``[x1, y1, x2, y2]`` boxes with the pixel-inclusive convention (+1 on each
-    side, as the G2TR authors score); 0 when either is missing."""
-    if a is None or b is None:
-        return 0.0
-    x1, y1 = max(a[0], b[0]), max(a[1], b[1])
-    x2, y2 = min(a[2], b[2]), min(a[3], b[3])
-    inter = max(0.0, x2 - x1 + 1) * max(0.0, y2 - y1 + 1)
-    area = lambda r: (r[2] - r[0] + 1) * (r[3] - r[1] + 1)  # noqa: E731
-    u = area(a) + area(b) - inter
-    return float(inter / u) if u > 0 else 0.0
 
 
 def render_library(cache: Path) -> list[Path]:

@@ -26,16 +26,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from g2tr_belief.tracking.association import box_iou as iou
 from models.opencv import observe_clip, read_video
 
 RESULTS = Path(__file__).resolve().parent / "results"
-
-
-def iou(a, b) -> float:
-    x1, y1, x2, y2 = max(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), min(a[3], b[3])
-    inter = max(0.0, x2 - x1) * max(0.0, y2 - y1)
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
 
 
 def stability(per, near_s: float = 0.5) -> dict:

@@ -25,20 +25,12 @@ import numpy as np
 
 from g2tr_belief import Belief
 from g2tr_belief.observations import ObservationLog
+from g2tr_belief.tracking.association import box_iou as iou
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "g2tr-real"
 
 __all__ = ["run_real_clips", "iou", "main"]
-
-
-def iou(a: Sequence[float], b: Sequence[float]) -> float:
-    """Plain IoU of two ``[x1, y1, x2, y2]`` boxes."""
-    iw = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-    ih = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-    inter = iw * ih
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
 
 
 def _parser(name: str) -> Any:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from g2tr_belief.observations import ObservationLog
+from g2tr_belief.tracking.association import box_iou_inclusive as iou_inclusive
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info
@@ -32,15 +33,6 @@ PAPER = {"g2tr": {"overall": 70.10, "SH": 73.73, "MH": 64.28, "SS": 70.41, "SC":
                   "CO": 70.59, "PO": 69.44, "SI": 78.49, "MI": 64.87},
          "dtvg": {"overall": 42.15}}
 TAGS = ("SH", "MH", "SS", "SC", "CO", "PO", "SI", "MI")
-
-
-def iou_inclusive(a: Sequence[float], b: Sequence[float]) -> float:
-    """IoU with the pixel-inclusive convention of the authors' ``bb_intersection_over_union``."""
-    iw = max(0.0, min(a[2], b[2]) - max(a[0], b[0]) + 1)
-    ih = max(0.0, min(a[3], b[3]) - max(a[1], b[1]) + 1)
-    inter = iw * ih
-    return inter / ((a[2] - a[0] + 1) * (a[3] - a[1] + 1) + (b[2] - b[0] + 1) *
-                    (b[3] - b[1] + 1) - inter)
 
 
 def like_paper_truths(n_pairs: int, seed: int) -> list[SceneTruth]:

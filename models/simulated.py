@@ -47,6 +47,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import CLASSES, Query, parse_instruction
+from g2tr_belief.tracking.association import box_iou
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info
@@ -203,15 +204,6 @@ def _canon(word: str) -> str:
 def _confusable(a: str, b: str) -> bool:
     a, b = _canon(a), _canon(b)
     return a != b and any(a in g and b in g for g in CONFUSABLE)
-
-
-def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    iw = min(a[2], b[2]) - max(a[0], b[0])
-    ih = min(a[3], b[3]) - max(a[1], b[1])
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    return float(inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter))
 
 
 @dataclass(eq=False)
@@ -407,7 +399,7 @@ class _Sim:
         on: list[str | None] = []
         if prompt is None:
             return frames, [None] * len(frames), [None] * len(frames)
-        ious = [(_iou(prompt, self.t.objects[o].boxes[g]), o) for o in self.ids
+        ious = [(box_iou(prompt, self.t.objects[o].boxes[g]), o) for o in self.ids
                 if self.vis(o, g) > 0.0]
         best = max(ious, default=(0.0, None))
         if best[1] is None or best[0] < c.min_prompt_iou:

@@ -15,11 +15,13 @@ price of leaving a pair unmatched (for a negative log-likelihood cost, the log-l
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["iou_matrix", "mahalanobis_sq", "nll_cost", "associate", "gated_assignment"]
+__all__ = ["box_iou", "box_iou_inclusive", "iou_matrix", "mahalanobis_sq", "nll_cost", "associate", "gated_assignment"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -53,6 +55,33 @@ def iou_matrix(a: ArrayLike, b: ArrayLike) -> FloatArray:
     out = np.zeros_like(inter)
     np.divide(inter, union, out=out, where=union > 0)
     return out
+
+
+BoxLike = Sequence[float] | NDArray[np.float64]
+
+
+def box_iou(a: BoxLike | None, b: BoxLike | None, *, inclusive: bool = False) -> float:
+    """IoU of two boxes ``[x1, y1, x2, y2]`` (0 when either is ``None`` or the union is empty).
+
+    ``inclusive=True`` counts pixels as the G2TR authors' scorer does: a box spans
+    ``x2 - x1 + 1`` pixels (their ``bb_intersection_over_union``).
+    """
+    if a is None or b is None:
+        return 0.0
+    e = 1.0 if inclusive else 0.0
+    iw = min(float(a[2]), float(b[2])) - max(float(a[0]), float(b[0])) + e
+    ih = min(float(a[3]), float(b[3])) - max(float(a[1]), float(b[1])) + e
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    inter = iw * ih
+    union = (float(a[2]) - float(a[0]) + e) * (float(a[3]) - float(a[1]) + e) + \
+        (float(b[2]) - float(b[0]) + e) * (float(b[3]) - float(b[1]) + e) - inter
+    return inter / union if union > 0 else 0.0
+
+
+def box_iou_inclusive(a: BoxLike | None, b: BoxLike | None) -> float:
+    """:func:`box_iou` with the pixel-inclusive convention of the paper's scorer."""
+    return box_iou(a, b, inclusive=True)
 
 
 def mahalanobis_sq(

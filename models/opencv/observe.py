@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from g2tr_belief.observations import Detections, VideoInfo
+from g2tr_belief.tracking.association import box_iou
 
 from .background import gain_normalise, median_background, snapshot
 from .hands import HandFrame, detect_hands
@@ -67,14 +68,6 @@ class Perception:
     seconds: float
 
 
-def _iou(a: Sequence[float], b: Sequence[float]) -> float:
-    x1, y1 = max(a[0], b[0]), max(a[1], b[1])
-    x2, y2 = min(a[2], b[2]), min(a[3], b[3])
-    inter = max(0.0, x2 - x1) * max(0.0, y2 - y1)
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def _segments(flags: NDArray[np.bool_], max_gap: int) -> list[tuple[int, int]]:
     """Runs (i0, i1) inclusive of True in ``flags`` (T,), joining gaps of <= max_gap."""
     runs: list[list[int]] = []
@@ -102,7 +95,7 @@ def _carry_occluded(prev: Sequence[ObjectBlob], cur: list[ObjectBlob],
     out = list(cur)
     for p in prev:
         share = arm_share(p.box)
-        best = max((_iou(p.box, c.box) for c in out), default=0.0)
+        best = max((box_iou(p.box, c.box) for c in out), default=0.0)
         if share >= 0.10 and best < 0.3:
             # Only when the hand covers much of it; an uncovered miss means it is gone.
             if share >= 0.25:

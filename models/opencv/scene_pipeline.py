@@ -42,6 +42,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import Query, parse_instruction
+from g2tr_belief.tracking.association import box_iou
 
 from .scene_detector import (
     HAND_SOURCE,
@@ -210,14 +211,6 @@ class Interaction:
     appeared: tuple[int, ...]  # region indices in `after`
 
 
-def _iou(a: Sequence[float], b: Sequence[float]) -> float:
-    x1, y1 = max(a[0], b[0]), max(a[1], b[1])
-    x2, y2 = min(a[2], b[2]), min(a[3], b[3])
-    inter = max(0.0, x2 - x1) * max(0.0, y2 - y1)
-    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-    return inter / union if union > 0 else 0.0
-
-
 def _centre(b: Sequence[float]) -> NDArray[np.float64]:
     return np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
 
@@ -259,14 +252,14 @@ def interactions(stream: SceneStream, max_gap: int = 3) -> list[Interaction]:
         used = set()
         for oi, o in enumerate(ob):
             j, dist = _match(o, oa)
-            if j < 0 or dist > 1.5 and _iou(o.box, oa[j].box) < 0.1:
+            if j < 0 or dist > 1.5 and box_iou(o.box, oa[j].box) < 0.1:
                 changes.append((oi, 1.0, "vanished"))
                 continue
             used.add(j)
             if dist > 0.15:
                 changes.append((oi, min(1.0, dist), "moved"))
         appeared = tuple(j for j in range(len(oa)) if j not in used
-                         and all(_iou(oa[j].box, o.box) < 0.5 for o in ob))
+                         and all(box_iou(oa[j].box, o.box) < 0.5 for o in ob))
         out.append(Interaction(start=int(stream.frames[a]), end=int(stream.frames[b]),
                                before=before, after=after, changes=tuple(changes),
                                appeared=appeared))
@@ -343,8 +336,8 @@ def track_object(stream: SceneStream, start_frame: int, box: Sequence[float],
     if k0 is None:
         k0 = int(np.searchsorted(stream.frames, start_frame))
     objs0 = stream.objects[min(k0, len(stream.objects) - 1)]
-    ref = max(objs0, key=lambda o: _iou(o.box, box), default=None)
-    if ref is None or _iou(ref.box, box) < 0.3:
+    ref = max(objs0, key=lambda o: box_iou(o.box, box), default=None)
+    if ref is None or box_iou(ref.box, box) < 0.3:
         ref = None
     last_box = [float(v) for v in box]
     frames = list(range(int(start_frame), stream.info.n_frames, step))
@@ -357,7 +350,7 @@ def track_object(stream: SceneStream, start_frame: int, box: Sequence[float],
         cands = stream.objects[k]
         best, bo = 0.0, None
         for o in cands:
-            ov = _iou(o.box, last_box)
+            ov = box_iou(o.box, last_box)
             if ref is not None:
                 app = float(np.sqrt(ref.appearance * o.appearance).sum())
                 same = sum(min(ref.class_p[c], o.class_p[c]) for c in ref.class_p)
@@ -398,7 +391,7 @@ def _hand_touch(stream: SceneStream, k0: int, k1: int, box: Sequence[float]) -> 
     n = 0.0
     for k in range(max(k0, 0), min(k1, len(stream.hands) - 1) + 1):
         for hb in stream.hands[k]:
-            n += _iou(hb, box) > 0.0 or _box_gap(hb, box) < 5
+            n += box_iou(hb, box) > 0.0 or _box_gap(hb, box) < 5
     return n
 
 
@@ -469,13 +462,13 @@ def pipeline_calls(stream: SceneStream, instruction: str) -> list[Any]:
         last = tr.boxes[vis[-1]]
         # what covers its last box once it is gone: the occluder the VLM would name
         after = [k for k, f in enumerate(stream.frames) if f > lost_at + _TRACK_STEP
-                 and not any(_iou(h, last) > 0 or _box_gap(h, last) < 5
+                 and not any(box_iou(h, last) > 0 or _box_gap(h, last) < 5
                              for h in stream.hands[k])]
         if not after:
             break
         ka = after[0]
-        cover = max(stream.objects[ka], key=lambda o: _iou(o.box, last), default=None)
-        if cover is None or _iou(cover.box, last) <= 0.0:
+        cover = max(stream.objects[ka], key=lambda o: box_iou(o.box, last), default=None)
+        if cover is None or box_iou(cover.box, last) <= 0.0:
             break
         fr = int(stream.frames[ka])
         out.append(Occluder(source=CHOOSER_SOURCE, frame=fr,

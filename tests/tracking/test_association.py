@@ -99,3 +99,19 @@ def test_associate_equals_linear_sum_assignment(rng: np.random.Generator, shape:
 def test_associate_rejects_nan() -> None:
     with pytest.raises(ValueError, match="NaN"):
         associate(np.array([[np.nan]]), 1.0)
+
+
+def test_box_iou_plain_and_pixel_inclusive_by_hand():
+    from g2tr_belief.tracking.association import box_iou, box_iou_inclusive
+
+    # two 10x10 boxes overlapping by half: 50 / 150
+    assert box_iou([0, 0, 10, 10], [5, 0, 15, 10]) == pytest.approx(50 / 150)
+    # inclusive: [0, 9] and [5, 14] span 10 px each, overlap 5 px wide -> 50 / 150 as well
+    assert box_iou_inclusive([0, 0, 9, 9], [5, 0, 14, 9]) == pytest.approx(50 / 150)
+    # touching boxes: 0 plain; inclusive, [0, 10] spans 11 px and they share one 11 px column
+    assert box_iou([0, 0, 10, 10], [10, 0, 20, 10]) == 0.0
+    assert box_iou_inclusive([0, 0, 10, 10], [10, 0, 20, 10]) == pytest.approx(11 / (121 + 121 - 11))
+    assert box_iou(None, [0, 0, 1, 1]) == 0.0 and box_iou_inclusive([0, 0, 1, 1], None) == 0.0
+    # agrees with the batched matrix
+    assert box_iou(np.array([1.0, 2, 8, 9]), [3, 3, 12, 7]) == pytest.approx(
+        iou_matrix([[1.0, 2, 8, 9]], [[3, 3, 12, 7]])[0, 0])
