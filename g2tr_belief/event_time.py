@@ -2,13 +2,14 @@
 
 Each ``event_time`` answer ``k`` (seconds) has likelihood ``(1 - eps) N(t; k, sigma) + eps / T``
 (:func:`g2tr_belief.likelihoods.event_time_loglik`); answers multiply, so their log-likelihoods
-add. Interaction evidence from the tracks enters as a log-likelihood over frames too
-(:func:`segment_loglik`). Everything here is a pure function of its inputs.
+add. Interaction evidence from the tracks enters through the segments' spans
+(:func:`interval_logmass`, used by ``posterior``). Everything here is a pure function of its
+inputs.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +17,7 @@ from scipy.special import logsumexp
 
 from .likelihoods import EventTimeCard, event_time_loglik
 
-__all__ = ["time_loglik", "normalise", "segment_loglik", "interval_logmass", "map_frame"]
+__all__ = ["time_loglik", "normalise", "interval_logmass"]
 
 
 def time_loglik(answers: Iterable[tuple[float, EventTimeCard]], fps: float,
@@ -40,22 +41,6 @@ def normalise(logp: NDArray[np.float64]) -> NDArray[np.float64]:
     return logp - z
 
 
-def segment_loglik(n_frames: int, segments: Sequence[tuple[int, int, float]],
-                   floor: float = 0.05) -> NDArray[np.float64]:
-    """Log-likelihood over frames that the event lies in one of the ``segments``.
-
-    Each segment ``(start, end, weight)`` (frames, inclusive; weight in [0, 1]) adds ``weight``
-    to the frames it covers; every frame keeps at least ``floor``, so evidence from the tracks
-    can be outvoted but not veto a frame.
-    """
-    lik = np.full(n_frames, floor)
-    for a, b, w in segments:
-        a, b = max(int(a), 0), min(int(b), n_frames - 1)
-        if b >= a:
-            lik[a:b + 1] = np.maximum(lik[a:b + 1], floor + (1.0 - floor) * w)
-    return np.log(lik)
-
-
 def interval_logmass(loglik: NDArray[np.float64], start: int, end: int) -> float:
     """``log mean_{t in [start, end]} exp(loglik[t])``: the likelihood of the answers given that
     the event happened at an unknown frame of the interval (uniform within it)."""
@@ -63,8 +48,3 @@ def interval_logmass(loglik: NDArray[np.float64], start: int, end: int) -> float
     if b < a:
         return float(-np.inf)
     return float(logsumexp(loglik[a:b + 1]) - np.log(b - a + 1))
-
-
-def map_frame(logp: NDArray[np.float64]) -> int:
-    """The most probable frame (the first of ties)."""
-    return int(np.argmax(logp))

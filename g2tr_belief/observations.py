@@ -47,7 +47,6 @@ __all__ = [
     "read_log",
     "parse_log_lines",
     "write_log",
-    "record_to_dict",
     "record_from_dict",
     "KINDS",
 ]
@@ -595,10 +594,6 @@ def _check_frames(rec: _Record, video: VideoInfo) -> None:
         duration = n / video.fps
         if rec.seconds > duration:
             raise LogError(f"{rec.seconds:g} s is past the video ({duration:g} s)", field="seconds")
-
-
-def record_to_dict(rec: _Record) -> dict[str, Any]:
-    return rec.to_dict()
 
 
 @dataclass(frozen=True, slots=True)
