@@ -24,7 +24,7 @@ import scenes
 from experiments.report_cli import build_run_report, save_run
 from g2tr_belief.belief import Belief
 from g2tr_belief.observations import read_log
-from g2tr_belief.tracking.association import box_iou_inclusive
+from g2tr_belief.geometry import box_iou_inclusive
 from g2tr_belief.viz.progress import progress
 from models.truth import load_truth
 

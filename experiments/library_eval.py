@@ -30,7 +30,7 @@ from typing import cast
 
 import numpy as np
 
-from g2tr_belief.tracking.association import box_iou_inclusive as iou_inclusive
+from g2tr_belief.geometry import box_iou_inclusive as iou_inclusive
 
 __all__ = ["QueryResult", "iou_inclusive", "render_library", "evaluate", "format_table", "main"]
 

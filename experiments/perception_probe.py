@@ -26,7 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from g2tr_belief.tracking.association import box_iou as iou
+from g2tr_belief.geometry import box_iou as iou
 from models.opencv import observe_clip, read_video
 
 RESULTS = Path(__file__).resolve().parent / "results"

@@ -25,7 +25,7 @@ import numpy as np
 
 from g2tr_belief import Belief
 from g2tr_belief.observations import ObservationLog
-from g2tr_belief.tracking.association import box_iou as iou
+from g2tr_belief.geometry import box_iou as iou
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "g2tr-real"

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .history import TrackView
-from .tracking.association import iou_matrix
+from .geometry import iou_matrix
 
 __all__ = ["ArrivalParams", "Arrival", "arrivals", "part_of"]
 

@@ -49,7 +49,7 @@ from .observations import (
 from .posterior import Posterior, PosteriorParams, answer_query
 from .query import COLOURS, Query, parse_instruction
 from .stitching import StitchParams, split_jumps, stitch_tracks
-from .tracking.association import iou_matrix
+from .geometry import iou_matrix
 from .tracking.tracker import MultiObjectTracker, TrackerParams
 
 __all__ = ["Belief", "BeliefParams", "CheckpointError", "HAND_LABELS"]

@@ -23,7 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .history import TrackView
-from .interaction import CONTAINER_CLASSES, overlap_fraction
+from .geometry import overlap_fraction
+from .interaction import CONTAINER_CLASSES
 
 __all__ = ["Holder", "HolderBelief", "ContainmentParams", "infer_holders", "containment_graph",
            "carrier_distribution", "GONE", "IN_PLACE"]

@@ -13,18 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from .geometry import box_centre, box_size  # re-exported: the old home
+
 __all__ = ["TrackView", "box_centre", "box_size"]
-
-
-def box_centre(b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Centres ``(..., 2)`` of boxes ``(..., 4)``."""
-    return np.stack([(b[..., 0] + b[..., 2]) / 2, (b[..., 1] + b[..., 3]) / 2], axis=-1)
-
-
-def box_size(b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Sizes ``(..., 2)`` (w, h) of boxes ``(..., 4)``, at least 1e-3 px (a filtered box of a
-    tiny detection can cross over)."""
-    return np.maximum(np.stack([b[..., 2] - b[..., 0], b[..., 3] - b[..., 1]], axis=-1), 1e-3)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -15,11 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
 
-from .history import TrackView, box_centre
+from .geometry import box_centre
+from .history import TrackView
 from .likelihoods import ChoiceCard, ClassCard, DetectorCard, choice_loglik, label_loglik
 from .observations import Choice, ClassAnswer, Detections
 from .query import Query
-from .tracking.association import iou_matrix
+from .geometry import iou_matrix
 
 __all__ = ["IdentityEvidence", "identity_loglik", "SYNONYMS", "class_match"]
 

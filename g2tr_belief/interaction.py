@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .history import TrackView, box_centre, box_size
+from .geometry import box_centre, box_gap, box_size, overlap_fraction
+from .history import TrackView
 
 __all__ = ["Segment", "SegmentParams", "extract_segments", "verb_likelihood",
-           "role_distribution", "CONTAINER_CLASSES", "overlap_fraction"]
+           "role_distribution", "CONTAINER_CLASSES"]
 
 #: Class words of objects that can hold or cover others.
 CONTAINER_CLASSES = frozenset({"cup", "box", "bowl", "mug", "basket", "jar", "container", "bin",
@@ -73,22 +74,6 @@ class Segment:
     partner_kind: str = ""
     hand: float | None = None
     end_visible: bool | None = None  # the track is seen at the end (None: not known)
-
-
-def overlap_fraction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Area of ``a`` inside ``b`` over the area of ``a`` (boxes (4,))."""
-    iw = min(a[2], b[2]) - max(a[0], b[0])
-    ih = min(a[3], b[3]) - max(a[1], b[1])
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    return float(iw * ih / max((a[2] - a[0]) * (a[3] - a[1]), 1e-9))
-
-
-def _gap(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
-    """Distance between two boxes' edges (0 when they touch or overlap), px."""
-    dx = max(a[0] - b[2], b[0] - a[2], 0.0)
-    dy = max(a[1] - b[3], b[1] - a[3], 0.0)
-    return float(np.hypot(dx, dy))
 
 
 def _moving_intervals(t: NDArray[np.int64], c: NDArray[np.float64], size: float, fps: float,
@@ -236,7 +221,7 @@ def _hand_near(tv: TrackView, seg: Segment, hands: Mapping[int, NDArray[np.float
             continue
         size = max(float(np.sqrt((ob[2] - ob[0]) * (ob[3] - ob[1]))), 1.0)
         for h in hb:
-            best = max(best, float(np.exp(-_gap(ob, h) / size)))
+            best = max(best, float(np.exp(-box_gap(ob, h) / size)))
             if best >= 1.0:
                 return 1.0
     return best
@@ -267,7 +252,7 @@ def _partners_move(tv: TrackView, by_id: Mapping[int, TrackView], far_frame: int
                 under[k] = ov * (2.0 if vanished else 1.0)
         fb = other.box_at(far_frame)
         if fb is not None:
-            g = _gap(far_box, fb)
+            g = box_gap(far_box, fb)
             scale = max(0.5 * np.sqrt((far_box[2] - far_box[0]) * (far_box[3] - far_box[1])), 5.0)
             beside[k] = float(np.exp(-g / scale))
     if under:
@@ -310,7 +295,7 @@ def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
         if t0 - win <= other.last_seen <= t0:
             ob = other.box_at(other.last_seen)
             assert ob is not None
-            g = _gap(first, ob)
+            g = box_gap(first, ob)
             scale = max(0.5 * np.sqrt((first[2] - first[0]) * (first[3] - first[1])), 5.0)
             w[k] = float(np.exp(-g / scale))
     return _normalise({k: v for k, v in w.items() if v > 0.05}), "replaced"

@@ -28,7 +28,7 @@ from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
-from .tracking.association import iou_matrix
+from .geometry import iou_matrix
 
 __all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "UNSEEN"]
 

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .history import TrackView, box_centre, box_size
+from .geometry import box_centre, box_size
+from .history import TrackView
 
 __all__ = ["StitchParams", "stitch_tracks", "merge_views", "split_jumps"]
 

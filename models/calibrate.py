@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from g2tr_belief.observations import ObservationLog
-from g2tr_belief.tracking.association import box_iou_inclusive as iou_inclusive
+from g2tr_belief.geometry import box_iou_inclusive as iou_inclusive
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info

@@ -47,7 +47,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import CLASSES, Query, parse_instruction
-from g2tr_belief.tracking.association import box_iou
+from g2tr_belief.geometry import box_iou
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info

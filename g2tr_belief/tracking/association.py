@@ -21,67 +21,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
 
+from ..geometry import box_iou, box_iou_inclusive, iou_matrix  # re-exported: the old home
+
 __all__ = ["box_iou", "box_iou_inclusive", "iou_matrix", "mahalanobis_sq", "nll_cost", "associate", "gated_assignment"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
-
-
-def iou_matrix(a: ArrayLike, b: ArrayLike) -> FloatArray:
-    """Intersection over union of every box in ``a`` with every box in ``b``.
-
-    Parameters
-    ----------
-    a : array_like, shape (N, 4)
-        Boxes ``[x1, y1, x2, y2]`` in px.
-    b : array_like, shape (M, 4)
-        Boxes ``[x1, y1, x2, y2]`` in px.
-
-    Returns
-    -------
-    ndarray, shape (N, M)
-        IoU in [0, 1]; 0 where the union is empty (two degenerate boxes).
-    """
-    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
-    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
-    iw = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
-    ih = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
-    inter = np.clip(iw, 0.0, None) * np.clip(ih, 0.0, None)
-    area_a = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1])
-    area_b = (b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1])
-    union = area_a[:, None] + area_b[None, :] - inter
-    out = np.zeros_like(inter)
-    np.divide(inter, union, out=out, where=union > 0)
-    return out
-
-
-BoxLike = Sequence[float] | NDArray[np.float64]
-
-
-def box_iou(a: BoxLike | None, b: BoxLike | None, *, inclusive: bool = False) -> float:
-    """IoU of two boxes ``[x1, y1, x2, y2]`` (0 when either is ``None`` or the union is empty).
-
-    ``inclusive=True`` counts pixels as the G2TR authors' scorer does: a box spans
-    ``x2 - x1 + 1`` pixels (their ``bb_intersection_over_union``).
-    """
-    if a is None or b is None:
-        return 0.0
-    e = 1.0 if inclusive else 0.0
-    iw = min(float(a[2]), float(b[2])) - max(float(a[0]), float(b[0])) + e
-    ih = min(float(a[3]), float(b[3])) - max(float(a[1]), float(b[1])) + e
-    if iw <= 0 or ih <= 0:
-        return 0.0
-    inter = iw * ih
-    union = (float(a[2]) - float(a[0]) + e) * (float(a[3]) - float(a[1]) + e) + \
-        (float(b[2]) - float(b[0]) + e) * (float(b[3]) - float(b[1]) + e) - inter
-    return inter / union if union > 0 else 0.0
-
-
-def box_iou_inclusive(a: BoxLike | None, b: BoxLike | None) -> float:
-    """:func:`box_iou` with the pixel-inclusive convention of the paper's scorer."""
-    return box_iou(a, b, inclusive=True)
 
 
 def mahalanobis_sq(

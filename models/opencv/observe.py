@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from g2tr_belief.observations import Detections, VideoInfo
-from g2tr_belief.tracking.association import box_iou
+from g2tr_belief.geometry import box_iou
 
 from .background import gain_normalise, median_background, snapshot
 from .hands import HandFrame, detect_hands

@@ -42,7 +42,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import Query, parse_instruction
-from g2tr_belief.tracking.association import box_iou
+from g2tr_belief.geometry import box_iou
 
 from .scene_detector import (
     HAND_SOURCE,

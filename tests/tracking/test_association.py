@@ -102,7 +102,7 @@ def test_associate_rejects_nan() -> None:
 
 
 def test_box_iou_plain_and_pixel_inclusive_by_hand():
-    from g2tr_belief.tracking.association import box_iou, box_iou_inclusive
+    from g2tr_belief.geometry import box_iou, box_iou_inclusive
 
     # two 10x10 boxes overlapping by half: 50 / 150
     assert box_iou([0, 0, 10, 10], [5, 0, 15, 10]) == pytest.approx(50 / 150)
