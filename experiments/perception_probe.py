@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 
 from g2tr_belief.geometry import box_iou as iou
 from models.opencv import observe_clip, read_video
+from models.recorded import load_items
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     data = Path(args.data)
     out_dir = Path(args.out)
-    items = json.loads((data / "items.json").read_text())["items"]
+    items = load_items(data / "items.json")
     by_clip: dict[str, list[dict]] = {}
     for it in items:
         by_clip.setdefault(it["video"], []).append(it)

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -24,8 +23,9 @@ from typing import Any
 import numpy as np
 
 from g2tr_belief import Belief
-from g2tr_belief.observations import ObservationLog
 from g2tr_belief.geometry import box_iou as iou
+from g2tr_belief.observations import ObservationLog
+from models.recorded import load_items
 
 RESULTS = Path(__file__).resolve().parent / "results"
 DEFAULT_DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "g2tr-real"
@@ -48,7 +48,7 @@ def run_real_clips(data: Path = DEFAULT_DATA, stride: int | None = None, parser:
     """Score the split; ``ids`` limits it to those items (the CI baseline)."""
     from models.opencv import observe_video
 
-    items = json.loads((data / "items.json").read_text())["items"]
+    items = load_items(data / "items.json")
     if ids is not None:
         items = [it for it in items if it["id"] in set(ids)]
     parse = _parser(parser)

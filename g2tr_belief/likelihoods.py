@@ -17,10 +17,8 @@ functions return log-likelihoods (natural log) and are pure.
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -29,6 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
+
+from .versioned import check_format, read_json
 
 __all__ = [
     "CardError",
@@ -55,6 +55,10 @@ class CardError(ValueError):
         self.reason, self.file, self.path = reason, file, path
         where = file or "<card>"
         super().__init__(f"{where}: {path + ': ' if path else ''}{reason}")
+
+
+def _card_error(reason: str, file: str | None, path: str | None) -> CardError:
+    return CardError(reason, file=file, path=path)
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,15 +173,8 @@ class Cards:
     def from_dict(cls, d: Any, *, file: str | None = None) -> Cards:
         if not isinstance(d, Mapping):
             raise CardError("expected a JSON object", file=file)
-        fmt = d.get("format")
-        if fmt is not None:
-            m = re.fullmatch(r"g2tr-cards/([0-9]+)", fmt) if isinstance(fmt, str) else None
-            if m and int(m.group(1)) > 1:
-                raise CardError(f"version {m.group(1)} is newer than this reader "
-                                f"({CARDS_FORMAT})", file=file, path="format")
-            if m is None or int(m.group(1)) != 1:
-                raise CardError(f"expected {CARDS_FORMAT!r}, got {fmt!r}", file=file,
-                                path="format")
+        check_format(d.get("format"), "g2tr-cards", 1, file=file, path="format",
+                     required=False, error=_card_error)
         kw: dict[str, Any] = {}
         for k, v in d.items():
             if k in _SECTIONS:
@@ -205,18 +202,7 @@ class Cards:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Cards:
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except OSError as e:
-            raise CardError(f"cannot read: {e.strerror}", file=str(p)) from None
-        except UnicodeDecodeError as e:
-            raise CardError(f"not UTF-8 text (byte {e.start})", file=str(p)) from None
-        if not text.strip():
-            raise CardError("empty file: expected a JSON object of card sections", file=str(p))
-        try:
-            d = json.loads(text)
-        except (json.JSONDecodeError, RecursionError, ValueError) as e:
-            raise CardError(f"not valid JSON: {e}", file=str(p)) from None
+        d = read_json(p, error=_card_error, what="a JSON object of card sections")
         return cls.from_dict(d, file=str(p))
 
     def to_dict(self) -> dict[str, Any]:

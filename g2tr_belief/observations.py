@@ -32,6 +32,8 @@ from typing import Any, ClassVar, Union
 import numpy as np
 from numpy.typing import NDArray
 
+from .versioned import check_format
+
 __all__ = [
     "LogError",
     "VideoInfo",
@@ -563,19 +565,14 @@ def record_from_dict(d: Any, video: VideoInfo | None = None) -> _Record:
     return rec
 
 
+def _log_error(reason: str, file: str | None, path: str | None) -> LogError:
+    return LogError(reason, file=file, field=path)
+
+
 def _check_format(fmt: Any) -> None:
-    if fmt is None:
-        return
-    if not isinstance(fmt, str):
-        raise LogError(f"expected a string like {LOG_FORMAT!r}", field="format")
-    name, _, version = fmt.partition("/")
-    if name != "g2tr-log" or not version.isdigit():
-        raise LogError(f"expected {LOG_FORMAT!r}, got {fmt!r}", field="format")
-    if int(version) > _LOG_VERSION:
-        raise LogError(f"version {version} is newer than this reader ({LOG_FORMAT})",
-                       field="format")
-    if int(version) != _LOG_VERSION:
-        raise LogError(f"expected {LOG_FORMAT!r}, got {fmt!r}", field="format")
+    """The ``video`` line's optional ``"format"`` (``g2tr-log/N``, N <= 1): the one versioned
+    reader, :func:`g2tr_belief.versioned.check_format`, with the log's error."""
+    check_format(fmt, "g2tr-log", _LOG_VERSION, path="format", required=False, error=_log_error)
 
 
 def _check_frames(rec: _Record, video: VideoInfo) -> None:

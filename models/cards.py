@@ -15,18 +15,20 @@ file and the JSON path.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, ClassVar
+
+from g2tr_belief.versioned import check_format, read_json
 
 __all__ = ["NoiseCardError", "EventLocalizerCard", "VLMCard", "GrounderCard", "TrackerCard",
            "DescribeGrounderCard", "ModelCards", "load_card", "load_cards", "CARD_DIR",
            "CARD_FILES"]
 
 CARD_DIR = Path(__file__).with_name("cards")
-FORMAT = "g2tr-noise-card/1"
+FAMILY, VERSION = "g2tr-noise-card", 1
+FORMAT = f"{FAMILY}/{VERSION}"
 
 
 class NoiseCardError(ValueError):
@@ -35,6 +37,10 @@ class NoiseCardError(ValueError):
     def __init__(self, reason: str, *, file: str | None = None, path: str | None = None) -> None:
         self.reason, self.file, self.path = reason, file, path
         super().__init__(f"{file or '<card>'}: {path + ': ' if path else ''}{reason}")
+
+
+def _card_error(reason: str, file: str | None, path: str | None) -> NoiseCardError:
+    return NoiseCardError(reason, file=file, path=path)
 
 
 def _p(lo: float = 0.0, hi: float = 1.0) -> dict[str, float]:
@@ -204,14 +210,8 @@ CARD_FILES = {"event_localizer": "cogvlm2_video.json", "vlm": "gpt4o.json",
 def _card_from_dict(d: Any, file: str, overrides: dict[str, float] | None = None) -> _Card:
     if not isinstance(d, dict):
         raise NoiseCardError("expected a JSON object", file=file, path="$")
-    fmt = d.get("format")
-    if isinstance(fmt, str) and fmt.startswith("g2tr-noise-card/") and \
-            fmt.rsplit("/", 1)[1].isdigit() and int(fmt.rsplit("/", 1)[1]) > 1:
-        raise NoiseCardError(f"version {fmt.rsplit('/', 1)[1]} is newer than this reader "
-                             f"({FORMAT})", file=file, path="$.format")
-    if fmt != FORMAT:
-        raise NoiseCardError(f"unknown format {d.get('format')!r} (expected {FORMAT!r})",
-                             file=file, path="$.format")
+    check_format(d.get("format"), FAMILY, VERSION, file=file, path="$.format",
+                 error=_card_error)
     for key in ("model", "role", "source"):
         if not isinstance(d.get(key), str) or not d[key]:
             raise NoiseCardError("expected a non-empty string", file=file, path=f"$.{key}")
@@ -264,20 +264,7 @@ def _card_from_dict(d: Any, file: str, overrides: dict[str, float] | None = None
 def load_card(path: str | Path, overrides: dict[str, float] | None = None) -> _Card:
     """Load and validate one card; ``overrides`` replace parameter values (for calibration)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise NoiseCardError(f"cannot read: {e.strerror}", file=str(p)) from None
-    except UnicodeDecodeError as e:
-        raise NoiseCardError(f"not UTF-8 text (byte {e.start})", file=str(p)) from None
-    if not text.strip():
-        raise NoiseCardError("empty file: expected a noise card (a JSON object)", file=str(p))
-    try:
-        d = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise NoiseCardError(f"not valid JSON ({e.msg} at line {e.lineno})", file=str(p)) from None
-    except (RecursionError, ValueError) as e:
-        raise NoiseCardError(f"not valid JSON ({type(e).__name__}: {e})", file=str(p)) from None
+    d = read_json(p, error=_card_error, what="a noise card (a JSON object)")
     return _card_from_dict(d, str(p), overrides)
 
 

@@ -21,11 +21,13 @@ from pathlib import Path
 from typing import Any
 
 from g2tr_belief.observations import ObservationLog, read_log
+from g2tr_belief.versioned import load_versioned, read_json
 
-__all__ = ["RecordedError", "load_recorded", "convert_g2tr_dataset", "ITEMS_FORMAT",
-           "LogSummary", "summarize"]
+__all__ = ["RecordedError", "load_recorded", "convert_g2tr_dataset", "load_items",
+           "ITEMS_FORMAT", "LogSummary", "summarize"]
 
-ITEMS_FORMAT = "g2tr-real-items/1"
+ITEMS_FAMILY, ITEMS_VERSION = "g2tr-real-items", 1
+ITEMS_FORMAT = f"{ITEMS_FAMILY}/{ITEMS_VERSION}"
 
 
 class RecordedError(ValueError):
@@ -83,13 +85,37 @@ def load_recorded(path: str | Path, *, require: tuple[str, ...] = (),
     return log
 
 
+def _recorded_error(reason: str, file: str | None, path: str | None) -> RecordedError:
+    return RecordedError(reason, file=file, path=path)
+
+
 def _read_json(p: Path) -> Any:
-    try:
-        return json.loads(p.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise RecordedError(f"cannot read: {e.strerror}", file=str(p)) from None
-    except json.JSONDecodeError as e:
-        raise RecordedError(f"not valid JSON ({e.msg} at line {e.lineno})", file=str(p)) from None
+    return read_json(p, error=_recorded_error)
+
+
+def load_items(path: str | Path) -> list[dict[str, Any]]:
+    """The items of a ``g2tr-real-items/1`` file (what :func:`convert_g2tr_dataset` writes).
+
+    Each item has a non-empty string ``id``, ``video`` and ``instruction`` and a ``box``
+    ``[x1, y1, x2, y2]`` or ``null``; a bad one is a :class:`RecordedError` naming the file and
+    the JSON path.
+    """
+    v = load_versioned(path, ITEMS_FAMILY, ITEMS_VERSION, path="$.format",
+                       error=_recorded_error, root="$")
+    f = str(path)
+    items = v.data.get("items")
+    if not isinstance(items, list):
+        raise RecordedError("expected a list of items", file=f, path="$.items")
+    for i, it in enumerate(items):
+        p = f"$.items[{i}]"
+        if not isinstance(it, dict):
+            raise RecordedError("expected an object", file=f, path=p)
+        for key in ("id", "video", "instruction"):
+            if not isinstance(it.get(key), str) or not it[key].strip():
+                raise RecordedError("expected a non-empty string", file=f, path=f"{p}.{key}")
+        if it.get("box") is not None:
+            _box(it["box"], f, f"{p}.box")
+    return items
 
 
 def _box(v: Any, file: str, path: str) -> list[float]:

@@ -8,7 +8,6 @@ fractions and carriers; the object classes, colours and container flags come fro
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -17,6 +16,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from g2tr_belief.versioned import load_versioned, read_json
 
 __all__ = ["TruthError", "ObjectTruth", "EventTruth", "QueryTruth", "SceneTruth", "load_truth", "truth_from_dict"]
 
@@ -124,6 +125,16 @@ def _num(v: Any, file: str, path: str) -> float:
     return float(v)
 
 
+def _truth_error(reason: str, file: str | None, path: str | None) -> TruthError:
+    return TruthError(reason, file=file, path=path)
+
+
+def _get_object(d: Any, file: str) -> Mapping[str, Any]:
+    if not isinstance(d, Mapping):
+        raise TruthError(f"expected an object, got {type(d).__name__}", file=file, path="$")
+    return d
+
+
 def _get(d: Mapping[str, Any], key: str, file: str, path: str) -> Any:
     if not isinstance(d, Mapping):
         raise TruthError(f"expected an object, got {type(d).__name__}", file=file, path=path)
@@ -157,20 +168,12 @@ def load_truth(scene_dir: str | Path) -> SceneTruth:
     d = Path(scene_dir)
     tpath = d / "truth.json" if d.is_dir() else d
     tfile = str(tpath)
-    try:
-        t = json.loads(tpath.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise TruthError(f"cannot read: {e.strerror}", file=tfile) from None
-    except json.JSONDecodeError as e:
-        raise TruthError(f"not valid JSON ({e.msg} at line {e.lineno})", file=tfile) from None
-    script: dict[str, Any] = {}
+    t = read_json(tpath, error=_truth_error, what="a g2tr-truth document (a JSON object)")
+    script: Any = {}
     spath = tpath.with_name("scene.json")
     if spath.exists():
-        try:
-            script = json.loads(spath.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as e:
-            raise TruthError(f"not valid JSON ({e.msg} at line {e.lineno})",
-                             file=str(spath)) from None
+        script = load_versioned(spath, "g2tr-scene", 1, path="$.format", required=False,
+                                error=_truth_error, root="$").data
     return truth_from_dict(t, script, file=tfile)
 
 
@@ -178,10 +181,8 @@ def truth_from_dict(t: Any, script: Mapping[str, Any] | None = None, *,
                     file: str = "<truth>") -> SceneTruth:
     """Validate a decoded ``truth.json`` (with its script for classes) and build the record."""
     tfile = file
-    fmt = _get(t, "format", tfile, "$")
-    if not isinstance(fmt, str) or not fmt.startswith("g2tr-truth/"):
-        raise TruthError(f"unknown format {fmt!r} (expected 'g2tr-truth/1')", file=tfile,
-                         path="$.format")
+    load_versioned(_get_object(t, tfile), "g2tr-truth", 1, file=tfile, path="$.format",
+                   error=_truth_error)
     fps = _num(_get(t, "fps", tfile, "$"), tfile, "$.fps")
     size = _get(t, "size", tfile, "$")
     if not isinstance(size, list) or len(size) != 2:
