@@ -99,6 +99,11 @@ def test_end_window_is_bounded_by_the_third_last_detector_frame(make_view):
     assert arrivals([tv], _at([0, 5, 10], B), [0, 5, 10], FPS)[1].frame == 0
     # frames 0, 10: fewer than three, the window is 0 and 8 < 10
     assert arrivals([tv], _at([0, 10], B), [0, 10], FPS) == {}
+    # a detector on every frame: the window is min(5, 60 - 58) = 2, so the last three detector
+    # frames 58, 59, 60 count as the end
+    every = list(range(61))
+    assert set(arrivals([make_view(1, np.arange(59), B)], _at(every, B), every, FPS)) == {1}
+    assert arrivals([make_view(1, np.arange(58), B)], _at(every, B), every, FPS) == {}
 
 
 def test_the_final_box_is_the_last_seen_one(make_view):

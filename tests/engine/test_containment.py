@@ -104,6 +104,20 @@ def test_lone_vanished_track_splits_between_gone_and_in_place(make_view):
     assert _probs(late) == pytest.approx({GONE: 0.4 / z, IN_PLACE: 0.6 * 0.1 ** 6 / z}, rel=1e-9)
 
 
+def test_a_cover_may_arrive_within_window_s_after_the_vanishing(make_view):
+    def cup_from(first):
+        return make_view(2, np.arange(first, 61), CUP, classes={"cup": 1.0})
+
+    # put over the old place at 30 = 20 + round(1.0 s * 10 fps): a holder, 0.75 / 0.15 / 0.02
+    hb = infer_holders([_ball(make_view), cup_from(30)], DENSE, FPS)[1]
+    assert _probs(hb) == pytest.approx({2: 0.75 / 0.92, IN_PLACE: 0.15 / 0.92,
+                                        GONE: 0.02 / 0.92}, rel=1e-9)
+    # at 31 it is too late to be the holder; it still covers the old place at every later
+    # dense frame, so nothing hardens: 0.4 / 0.6
+    late = infer_holders([_ball(make_view), cup_from(31)], DENSE, FPS)[1]
+    assert _probs(late) == pytest.approx({GONE: 0.4, IN_PLACE: 0.6}, rel=1e-9)
+
+
 def test_non_container_cover_is_a_holder_without_lowering_gone(make_view):
     book = _cup(make_view, cls="book")
     hb = infer_holders([_ball(make_view), book], DENSE, FPS)[1]
