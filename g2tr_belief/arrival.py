@@ -21,14 +21,20 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .geometry import box_area, iou_matrix
 from .history import TrackView
-from .geometry import iou_matrix
 
 __all__ = ["ArrivalParams", "Arrival", "arrivals", "part_of"]
 
 
+#: A whole must be this many times a part's area (px^2 over px^2) to hold it (:func:`part_of`).
+WHOLE_AREA_RATIO = 1.4
+
+
 @dataclass(frozen=True, slots=True)
 class ArrivalParams:
+    """When a detection counts as the object at its final box ``B`` (shares of areas, seconds)."""
+
     min_iou: float = 0.4  # one detection this close to B is the object
     part_inside: float = 0.7  # a detection with this share of its area inside B is a part
     part_cover: float = 0.5  # parts covering this share of B are the object
@@ -58,7 +64,7 @@ def _inside_share(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[n
     """For each row of ``a`` (N, 4), the share of its area inside ``box``."""
     iw = np.clip(np.minimum(a[:, 2], box[2]) - np.maximum(a[:, 0], box[0]), 0, None)
     ih = np.clip(np.minimum(a[:, 3], box[3]) - np.maximum(a[:, 1], box[1]), 0, None)
-    area = np.maximum((a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]), 1e-9)
+    area = np.maximum(box_area(a), 1e-9)
     return iw * ih / area
 
 
@@ -104,7 +110,7 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
             continue
         box = tv.box_at(tv.last_seen)
         assert box is not None
-        area = max(float((box[2] - box[0]) * (box[3] - box[1])), 1e-9)
+        area = max(float(box_area(box)), 1e-9)
         # a hand over the place hides it: those frames are no evidence (sum of overlaps)
         cover_h = np.zeros(len(d))
         if len(hand_b):
@@ -144,13 +150,13 @@ def part_of(tracks: Mapping[int, TrackView], arr: Mapping[int, Arrival], fps: fl
         if last_box is not None:
             boxes[k] = last_box
     ids = [k for k in ids if k in boxes]
-    area = {k: float((bx[2] - bx[0]) * (bx[3] - bx[1])) for k, bx in boxes.items()}
+    area = {k: float(box_area(bx)) for k, bx in boxes.items()}
     w = int(round(together_s * fps))
     for a in ids:
         best: int | None = None
         best_area = np.inf
         for other in ids:
-            if a == other or area[other] <= 1.4 * area[a]:
+            if a == other or area[other] <= WHOLE_AREA_RATIO * area[a]:
                 continue
             if abs(arr[a].frame - arr[other].frame) > w:
                 continue

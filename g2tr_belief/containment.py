@@ -22,8 +22,8 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
+from .geometry import box_area, overlap_fraction
 from .history import TrackView
-from .geometry import overlap_fraction
 from .interaction import CONTAINER_CLASSES
 
 __all__ = ["Holder", "HolderBelief", "ContainmentParams", "infer_holders", "containment_graph",
@@ -35,17 +35,29 @@ IN_PLACE = "in_place"
 
 @dataclass(frozen=True, slots=True)
 class ContainmentParams:
-    """Priors and evidence weights of the holder hypotheses."""
+    """Priors and evidence weights of the holder hypotheses (probabilities unless a unit is
+    given; an object's size is the square root of its box area, px)."""
 
-    p_gone: float = 0.1
+    p_gone: float = 0.1  # prior that a vanished object left the view
     p_gone_at_border: float = 0.5  # vanished at the image border
     p_gone_when_covered: float = 0.02  # vanished well inside a container's box
-    p_in_place: float = 0.15
+    p_in_place: float = 0.15  # prior that it is still where it was last seen, undetected
     container_weight: float = 3.0  # prior odds multiplier for container classes
     p_detect: float = 0.9  # detector's chance to see an uncovered object (from its card)
     window_s: float = 1.0  # how long after vanishing a holder may still arrive (cover)
-    min_overlap: float = 0.3
-    occluder_accuracy: float = 0.75
+    min_overlap: float = 0.3  # share of the last box under a track for it to be a holder
+    occluder_accuracy: float = 0.75  # chance an occluder answer names the true holder
+    border_margin_sizes: float = 0.5  # object sizes from the image edge: vanished at the border
+    container_class_p: float = 0.3  # class probability of a container word that makes a container
+    well_inside: float = 0.5  # overlap x class weight, as a share of container_weight: covered
+    cover_overlap: float = 0.3  # share of the old place under a box (or hand) that hides it
+    occluder_min_overlap: float = 0.3  # an occluder answer's box must overlap a holder this much
+    real_scale: float = 3.0  # sightings: p_real = 1 - exp(-n_seen / real_scale)
+    unknown_class_similarity: float = 0.5  # class similarity of tracks with no class evidence
+    successor_max_shared: int = 3  # frames seen together beyond which a newer track is another
+    successor_gap_sizes: float = 0.5  # holder sizes: scale of a successor's gap to a holder
+    successor_place_floor: float = 0.3  # share of a successor's fit that needs no place evidence
+    successor_min_fit: float = 0.05  # successors fitting less are dropped
     # prior odds of "came back as a newer track of its class" vs held: new objects rarely enter
     # a table scene mid-video, hidden ones are often brought out again
     successor_weight: float = 5.0
@@ -79,8 +91,10 @@ class HolderBelief:
         return sum(h.p for h in self.hypotheses if h.holder == holder)
 
 
-def _covered(box: NDArray[np.float64], others: Sequence[NDArray[np.float64]]) -> bool:
-    return any(overlap_fraction(box, o) > 0.3 for o in others)
+def _covered(box: NDArray[np.float64], others: Sequence[NDArray[np.float64]],
+             min_share: float = 0.3) -> bool:
+    """More than ``min_share`` of ``box`` lies under one of ``others``."""
+    return any(overlap_fraction(box, o) > min_share for o in others)
 
 
 def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], fps: float,
@@ -121,9 +135,9 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         # under or in something, is far less likely gone than hidden.
         if image_size is not None:
             w_img, h_img = image_size
-            size = math.sqrt(max((last[2] - last[0]) * (last[3] - last[1]), 1.0))
+            size = math.sqrt(max(float(box_area(last)), 1.0))
             margin = min(last[0], last[1], w_img - last[2], h_img - last[3])
-            if margin < 0.5 * size:
+            if margin < p.border_margin_sizes * size:
                 logw[GONE] = math.log(p.p_gone_at_border)
         for other in tracks:
             if other.id == tv.id or other.n_seen == 0 or other.first_seen > t0 + win:
@@ -135,12 +149,14 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                     best = max(best, overlap_fraction(last, ob))
             if best < p.min_overlap:
                 continue
-            cls_w = p.container_weight if any(other.class_p(c) > 0.3 for c in CONTAINER_CLASSES) \
+            cls_w = p.container_weight if any(other.class_p(c) > p.container_class_p
+                                              for c in CONTAINER_CLASSES) \
                 or (other.top_class in CONTAINER_CLASSES) else 1.0
-            logw[other.id] = math.log(best * cls_w * p_real(other))
+            logw[other.id] = math.log(best * cls_w * p_real(other, p.real_scale))
         held_ids = [k for k in logw if isinstance(k, int)]
-        succ = _successors(tv, last, tracks, held_ids, win)
-        if held_ids and max(math.exp(logw[k]) for k in held_ids) >= 0.5 * p.container_weight \
+        succ = _successors(tv, last, tracks, held_ids, win, p)
+        if held_ids and max(math.exp(logw[k]) for k in held_ids) >= \
+                p.well_inside * p.container_weight \
                 and logw[GONE] == math.log(p.p_gone):
             logw[GONE] = math.log(p.p_gone_when_covered)
         if held_ids:
@@ -164,7 +180,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             hb = hands.get(int(f))
             if hb is not None:
                 blockers.extend(list(hb))
-            if not _covered(last, blockers):
+            if not _covered(last, blockers, p.cover_overlap):
                 misses += 1
                 if misses >= p.max_hardening_frames:
                     break  # the count is capped: no need to look further
@@ -181,7 +197,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                 continue
             ov = {k: _box_overlap_at(tracks, k, f, box) for k in ids}
             named = max(ov, key=lambda k: ov[k])
-            if ov[named] < 0.3:
+            if ov[named] < p.occluder_min_overlap:
                 continue
             n = len(ids)
             for k in ids:
@@ -206,17 +222,20 @@ def p_real(tv: TrackView, scale: float = 3.0) -> float:
     return 1.0 - math.exp(-tv.n_seen / scale)
 
 
-def _class_similarity(a: TrackView, b: TrackView) -> float:
-    """``sum_c p_a(c) p_b(c)``: the chance two tracks are of the same class (0.5 if unknown)."""
+def _class_similarity(a: TrackView, b: TrackView, unknown: float = 0.5) -> float:
+    """``sum_c p_a(c) p_b(c)``: the chance two tracks are of the same class (``unknown`` if
+    either has no class evidence)."""
     if not a.class_logp or not b.class_logp:
-        return 0.5
+        return unknown
     return float(sum(a.class_p(c) * b.class_p(c) for c in a.class_logp))
 
 
 def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[TrackView],
-                holder_ids: Sequence[int], win: int) -> dict[int, float]:
+                holder_ids: Sequence[int], win: int,
+                p: ContainmentParams | None = None) -> dict[int, float]:
     """Tracks born after ``tv`` vanished, where it vanished or out of one of its holders, with a
     fit in (0, 1] (class similarity times place)."""
+    p = p or ContainmentParams()
     out: dict[int, float] = {}
     by_id = {o.id: o for o in tracks}
     mine = set(tv.seen_frames.tolist())
@@ -227,7 +246,7 @@ def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[Track
             continue  # the tracker jumped from one to the other: two objects
         # born a little before this one was last seen is allowed (the tracker started a new
         # track while the old one was still coasting), seen together for long is not
-        if len(mine & set(n.seen_frames.tolist())) > 3:
+        if len(mine & set(n.seen_frames.tolist())) > p.successor_max_shared:
             continue
         first = n.box_at(n.first_seen)
         assert first is not None
@@ -236,12 +255,14 @@ def _successors(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[Track
             hb = by_id[k].box_at(n.first_seen)
             if hb is None:
                 continue
-            size = math.sqrt(max((hb[2] - hb[0]) * (hb[3] - hb[1]), 1.0))
+            size = math.sqrt(max(float(box_area(hb)), 1.0))
+            # the largest of the four edge gaps (not geometry.box_gap's Euclidean distance)
             gap = max(hb[0] - first[2], first[0] - hb[2], hb[1] - first[3], first[1] - hb[3], 0.0)
-            place = max(place, math.exp(-gap / (0.5 * size)))
+            place = max(place, math.exp(-gap / (p.successor_gap_sizes * size)))
         # a hand may carry it some way before letting go: the place only adds to the fit
-        fit = (0.3 + 0.7 * place) * _class_similarity(tv, n) * p_real(n)
-        if fit > 0.05:
+        fit = (p.successor_place_floor + (1 - p.successor_place_floor) * place) \
+            * _class_similarity(tv, n, p.unknown_class_similarity) * p_real(n, p.real_scale)
+        if fit > p.successor_min_fit:
             out[n.id] = fit
     return out
 

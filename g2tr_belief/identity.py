@@ -15,14 +15,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
 
-from .geometry import box_centre
+from .geometry import box_centre, iou_matrix
 from .history import TrackView
 from .likelihoods import ChoiceCard, ClassCard, DetectorCard, choice_loglik, label_loglik
 from .observations import Choice, ClassAnswer, Detections
 from .query import Query
-from .geometry import iou_matrix
 
-__all__ = ["IdentityEvidence", "identity_loglik", "SYNONYMS", "class_match"]
+__all__ = ["IdentityEvidence", "IdentityParams", "identity_loglik", "SYNONYMS", "class_match"]
 
 #: Words a model may use for the same class.
 SYNONYMS: Mapping[str, frozenset[str]] = {
@@ -37,6 +36,21 @@ SYNONYMS: Mapping[str, frozenset[str]] = {
 
 #: Likelihood of the query's class word for a track surely of another class.
 CLASS_WORD_FLOOR = 1e-3
+
+
+@dataclass(frozen=True, slots=True)
+class IdentityParams:
+    """Likelihood values of the query-word terms (likelihoods in (0, 1], frames, log units)."""
+
+    class_word_unknown: float = 0.05  # class word vs a track with no class evidence
+    generic_share: float = 0.3  # share of a generic label ("object") that counts for any class
+    colour_floor: float = 0.03  # least colour likelihood of a track with colour evidence
+    colour_unknown: float = 0.1  # colour likelihood of a track with no colour evidence
+    side_plausible_log: float = 2.0  # tracks within this of the best (log) are ranked by side
+    side_top: float = 0.9  # likelihood of the leftmost / rightmost plausible track
+    side_decay: float = 0.25  # factor per rank further from the asked side
+    side_floor: float = 0.05  # likelihood of a track off the ranking
+    seen_within: int = 30  # frames: a track seen this close to a choice / phrase was shown
 
 
 def class_match(word: str) -> frozenset[str]:
@@ -60,34 +74,38 @@ class IdentityEvidence:
 GENERIC_LABELS = frozenset({"object", "thing", "item", "unknown", ""})
 
 
-def _class_p(tv: TrackView, word: str) -> float | None:
+def _class_p(tv: TrackView, word: str, generic_share: float = 0.3) -> float | None:
     if not tv.class_logp:
         return None
     generic = sum(tv.class_p(w) for w in GENERIC_LABELS)
-    return min(1.0, sum(tv.class_p(w) for w in class_match(word)) + 0.3 * generic)
+    return min(1.0, sum(tv.class_p(w) for w in class_match(word)) + generic_share * generic)
 
 
 def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvidence,
-                    min_iou: float = 0.5) -> dict[str, NDArray[np.float64]]:
+                    min_iou: float = 0.5,
+                    params: IdentityParams | None = None) -> dict[str, NDArray[np.float64]]:
     """Named log-likelihood contributions over ``tracks``, each of shape (N,)."""
+    ip = params or IdentityParams()
     n = len(tracks)
     out: dict[str, NDArray[np.float64]] = {}
     if n == 0:
         return out
     if query.object_class:
-        ps = [_class_p(tv, query.object_class) for tv in tracks]
+        ps = [_class_p(tv, query.object_class, ip.generic_share) for tv in tracks]
         if any(p is not None for p in ps):
             # The user's own word is the strongest class evidence there is: it is what they
             # want, wrong only when the parser is; a VLM's class answer (accuracy ~0.85 over
             # 15 words, a likelihood ratio of ~80) must not outvote it.
             out[f"class word '{query.object_class}'"] = np.log(
-                np.array([0.05 if p is None else max(p, CLASS_WORD_FLOOR) for p in ps]))
+                np.array([ip.class_word_unknown if p is None else max(p, CLASS_WORD_FLOOR)
+                          for p in ps]))
     colours = [a for a in query.attributes if a not in ("left", "right", "top", "bottom",
                                                          "dirty", "big", "small", "large")]
     for c in colours:
         if any(tv.colors for tv in tracks):
             out[f"colour '{c}'"] = np.log(np.array(
-                [max(tv.colors.get(c, 0.0), 0.03) if tv.colors else 0.1 for tv in tracks]))
+                [max(tv.colors.get(c, 0.0), ip.colour_floor) if tv.colors else ip.colour_unknown
+                 for tv in tracks]))
     for side in ("left", "right"):
         if side in query.attributes:
             last = [tv.box_at(tv.last_seen) for tv in tracks]
@@ -97,10 +115,11 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
             for v in out.values():
                 base = base + v
             order = np.argsort(xs if side == "left" else -xs)
-            lik = np.full(n, 0.05)
-            plausible = [i for i in order if np.isfinite(xs[i]) and base[i] > base.max() - 2.0]
+            lik = np.full(n, ip.side_floor)
+            plausible = [i for i in order if np.isfinite(xs[i])
+                         and base[i] > base.max() - ip.side_plausible_log]
             for rank, i in enumerate(plausible):
-                lik[i] = max(0.9 * 0.25 ** rank, 0.05)
+                lik[i] = max(ip.side_top * ip.side_decay ** rank, ip.side_floor)
             out[f"'{side}'"] = np.log(lik)
     for i, (ans, ccard) in enumerate(ev.class_answers):
         ll = np.array([label_loglik(ans.label, _syn_logp(tv, ans.label), ccard.accuracy,
@@ -111,7 +130,7 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
         boxes = [tv.box_at(ch.frame) for tv in tracks]
         matched = np.full(n, -1, dtype=np.int64)
         have = [k for k, b in enumerate(boxes) if b is not None
-                and tracks[k].seen_near(ch.frame, 30)]
+                and tracks[k].seen_near(ch.frame, ip.seen_within)]
         if have:
             iou = iou_matrix(np.array([boxes[k] for k in have]), ch.options)
             for r, k in enumerate(have):
@@ -128,7 +147,7 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
             continue
         boxes = [tv.box_at(det.frame) for tv in tracks]
         have = [k for k, b in enumerate(boxes) if b is not None and
-                tracks[k].seen_near(det.frame, 30)]
+                tracks[k].seen_near(det.frame, ip.seen_within)]
         if not have:
             continue
         # the grounder's top box points at the object; equal scores (or look-alike tracks on

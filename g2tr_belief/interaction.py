@@ -17,11 +17,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import box_centre, box_gap, box_size, overlap_fraction
+from .geometry import box_area, box_centre, box_gap, box_size, overlap_fraction
 from .history import TrackView
+from .verbs import VerbTable, default_table
 
 __all__ = ["Segment", "SegmentParams", "extract_segments", "verb_likelihood",
-           "role_distribution", "CONTAINER_CLASSES"]
+           "role_distribution", "segment_shape", "shape_likelihood", "hand_factor",
+           "rest_factor", "CONTAINER_CLASSES"]
 
 #: Class words of objects that can hold or cover others.
 CONTAINER_CLASSES = frozenset({"cup", "box", "bowl", "mug", "basket", "jar", "container", "bin",
@@ -30,7 +32,8 @@ CONTAINER_CLASSES = frozenset({"cup", "box", "bowl", "mug", "basket", "jar", "co
 
 @dataclass(frozen=True, slots=True)
 class SegmentParams:
-    """Thresholds of segment extraction, in seconds and fractions of object size."""
+    """Thresholds of segment extraction and partner finding, in seconds, px and object sizes
+    (an object's size is the median square root of its box area)."""
 
     window_s: float = 0.5  # half-window for displacement
     move_frac: float = 0.25  # displacement over the window, as a fraction of the object's size
@@ -39,6 +42,18 @@ class SegmentParams:
     edge_margin_s: float = 0.6  # births/deaths this close to the ends are not events
     floor: float = 0.05
     hand_window_s: float = 1.0  # a hand this close in time to a segment may have caused it
+    reversal_sizes: float = 0.2  # object sizes back along the main axis that count as a turn
+    turn_log_aspect: float = 0.2  # |log(w/h)| change, start to end, of a rotation in place
+    turn_min_samples: int = 4  # sightings needed to look for a rotation in place
+    partner_window_s: float = 1.0  # s: how far around a segment's end partners are looked for
+    on_top_overlap: float = 0.3  # share of the partner's box under the end box: ended on it
+    covered_weight: float = 2.0  # weight of an on-top partner that vanished then (covered)
+    beside_scale_sizes: float = 0.5  # gap scale of a beside / replaced partner, in object sizes
+    min_scale_px: float = 5.0  # px, least gap scale of a beside / replaced partner
+    beside_min_weight: float = 1e-3  # beside partners weighing less are dropped
+    into_overlap: float = 0.3  # share of the last box inside a container: vanished into it
+    replaced_window_s: float = 3.0  # s: a track that vanished this long before an appearance
+    replaced_min_weight: float = 0.05  # replaced partners weighing less are dropped
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,19 +123,20 @@ def _moving_intervals(t: NDArray[np.int64], c: NDArray[np.float64], size: float,
     return out
 
 
-def _reversals(c: NDArray[np.float64], size: float) -> int:
+def _reversals(c: NDArray[np.float64], size: float, frac: float = 0.2) -> int:
+    """Direction reversals of the path ``c`` along its main axis, counting turns of at least
+    ``frac`` object sizes (hysteresis)."""
     if len(c) < 3:
         return 0
     d = c - c[0]
     u, s, vt = np.linalg.svd(d - d.mean(axis=0), full_matrices=False)
     proj = d @ vt[0]
-    # hysteresis: count turns of at least a fifth of the object's size
     turns, direction, extreme = 0, 0, proj[0]
     for x in proj[1:]:
-        if direction >= 0 and x < extreme - 0.2 * size:
+        if direction >= 0 and x < extreme - frac * size:
             turns += direction > 0
             direction, extreme = -1, x
-        elif direction <= 0 and x > extreme + 0.2 * size:
+        elif direction <= 0 and x > extreme + frac * size:
             turns += direction < 0
             direction, extreme = 1, x
         elif (direction >= 0 and x > extreme) or (direction <= 0 and x < extreme):
@@ -164,17 +180,18 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
             path = float(np.linalg.norm(np.diff(cs, axis=0), axis=1).sum())
             ar = np.log(np.maximum(box_size(bs)[:, 0], 1e-6) / np.maximum(box_size(bs)[:, 1], 1e-6))
             far = int(np.argmax(np.linalg.norm(cs - cs[0], axis=1)))
-            partners, kind = _partners_move(tv, by_id, int(t[m][far]), bs[far], bs[-1], e, fps)
+            partners, kind = _partners_move(tv, by_id, int(t[m][far]), bs[far], bs[-1], e, fps,
+                                             p)
             segs.append(Segment(track=tv.id, start=a, end=e, kind="move", displacement=disp,
-                                path=path, reversals=_reversals(cs, size),
+                                path=path, reversals=_reversals(cs, size, p.reversal_sizes),
                                 aspect_change=float(abs(ar[-1] - ar[0])), size=size,
                                 partners=partners, partner_kind=kind))
         # rotation in place shows as a change of aspect without a move
         ar_all = np.log(box_size(b)[:, 0] / box_size(b)[:, 1])
-        if len(ar_all) >= 4:
-            k = max(2, len(ar_all) // 5)
+        if len(ar_all) >= p.turn_min_samples:
+            k = max(2, len(ar_all) // 5)  # the first and last fifths (at least 2 sightings)
             change = float(abs(np.median(ar_all[-k:]) - np.median(ar_all[:k])))
-            if change > 0.2 and not any(s.track == tv.id and s.kind == "move" for s in segs):
+            if change > p.turn_log_aspect and not any(s.track == tv.id and s.kind == "move" for s in segs):
                 jump = int(np.argmax(np.abs(np.diff(ar_all)))) if len(ar_all) > 1 else 0
                 segs.append(Segment(track=tv.id, start=int(t[max(jump - 2, 0)]),
                                     end=int(t[min(jump + 3, len(t) - 1)]), kind="move",
@@ -184,17 +201,17 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
             continue
         if arrived is not None:
             if arrived > first_frame + margin:
-                partners, kind = _partners_appear(tv, by_id, fps, at=arrived)
+                partners, kind = _partners_appear(tv, by_id, fps, p, at=arrived)
                 segs.append(Segment(track=tv.id, start=max(arrived - margin, 0), end=arrived,
                                     kind="appear", size=size, partners=partners,
                                     partner_kind=kind))
         elif tv.first_seen > first_frame + margin:
-            partners, kind = _partners_appear(tv, by_id, fps)
+            partners, kind = _partners_appear(tv, by_id, fps, p)
             segs.append(Segment(track=tv.id, start=max(tv.first_seen - margin, 0),
                                 end=tv.first_seen, kind="appear", size=size, partners=partners,
                                 partner_kind=kind))
         if tv.last_seen < last_frame - margin:
-            partners, kind = _partners_vanish(tv, by_id, fps)
+            partners, kind = _partners_vanish(tv, by_id, fps, p)
             segs.append(Segment(track=tv.id, start=tv.last_seen,
                                 end=min(tv.last_seen + margin, n_frames - 1), kind="vanish",
                                 size=size, partners=partners, partner_kind=kind))
@@ -219,7 +236,7 @@ def _hand_near(tv: TrackView, seg: Segment, hands: Mapping[int, NDArray[np.float
         ob = tv.box_at(f) if tv.box_at(f) is not None else tv.box_at(tv.first_seen)
         if ob is None:
             continue
-        size = max(float(np.sqrt((ob[2] - ob[0]) * (ob[3] - ob[1]))), 1.0)
+        size = max(float(np.sqrt(box_area(ob))), 1.0)
         for h in hb:
             best = max(best, float(np.exp(-box_gap(ob, h) / size)))
             if best >= 1.0:
@@ -234,39 +251,39 @@ def _normalise(w: dict[int, float]) -> dict[int, float]:
 
 def _partners_move(tv: TrackView, by_id: Mapping[int, TrackView], far_frame: int,
                    far_box: NDArray[np.float64], end_box: NDArray[np.float64], end: int,
-                   fps: float) -> tuple[dict[int, float], str]:
+                   fps: float, p: SegmentParams) -> tuple[dict[int, float], str]:
     """Who the moving track met: the object it ended on (stack, cover), else the one closest at
     its far point (pour)."""
     under: dict[int, float] = {}
     beside: dict[int, float] = {}
-    win = int(round(1.0 * fps))
+    win = int(round(p.partner_window_s * fps))
     for k, other in by_id.items():
         if k == tv.id:
             continue
         ob = other.box_at(end)
         if ob is not None:
             ov = overlap_fraction(ob, end_box)
-            if ov > 0.3:
+            if ov > p.on_top_overlap:
                 # it ended on top of `other`: covered if other vanished then, else stacked on
                 vanished = other.last_seen <= end + win and other.last_seen >= far_frame - win
-                under[k] = ov * (2.0 if vanished else 1.0)
+                under[k] = ov * (p.covered_weight if vanished else 1.0)
         fb = other.box_at(far_frame)
         if fb is not None:
             g = box_gap(far_box, fb)
-            scale = max(0.5 * np.sqrt((far_box[2] - far_box[0]) * (far_box[3] - far_box[1])), 5.0)
+            scale = max(p.beside_scale_sizes * np.sqrt(box_area(far_box)), p.min_scale_px)
             beside[k] = float(np.exp(-g / scale))
     if under:
         vanished_any = any(by_id[k].last_seen <= end + win for k in under)
         return _normalise(under), "covered" if vanished_any else "under"
-    return _normalise({k: v for k, v in beside.items() if v > 1e-3}), "beside"
+    return _normalise({k: v for k, v in beside.items() if v > p.beside_min_weight}), "beside"
 
 
 def _partners_vanish(tv: TrackView, by_id: Mapping[int, TrackView],
-                     fps: float) -> tuple[dict[int, float], str]:
+                     fps: float, p: SegmentParams) -> tuple[dict[int, float], str]:
     """Containers the track vanished into or under."""
     last = tv.box_at(tv.last_seen)
     assert last is not None  # tracks with seen frames only
-    win = int(round(1.0 * fps))
+    win = int(round(p.partner_window_s * fps))
     w: dict[int, float] = {}
     for k, other in by_id.items():
         if k == tv.id:
@@ -276,18 +293,19 @@ def _partners_vanish(tv: TrackView, by_id: Mapping[int, TrackView],
             ob = other.box_at(f)
             if ob is not None and other.seen_near(f, win):
                 best = max(best, overlap_fraction(last, ob))
-        if best > 0.3:
+        if best > p.into_overlap:
             w[k] = best
     return _normalise(w), "into"
 
 
 def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
-                     fps: float, at: int | None = None) -> tuple[dict[int, float], str]:
+                     fps: float, p: SegmentParams,
+                     at: int | None = None) -> tuple[dict[int, float], str]:
     """A track that vanished where this one appeared (replaced it)."""
     t0 = tv.first_seen if at is None else at
     first = tv.box_at(t0) if at is None else tv.box_at(tv.last_seen)
     assert first is not None
-    win = int(round(3.0 * fps))
+    win = int(round(p.replaced_window_s * fps))
     w: dict[int, float] = {}
     for k, other in by_id.items():
         if k == tv.id or other.n_seen == 0:
@@ -296,129 +314,111 @@ def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
             ob = other.box_at(other.last_seen)
             assert ob is not None
             g = box_gap(first, ob)
-            scale = max(0.5 * np.sqrt((first[2] - first[0]) * (first[3] - first[1])), 5.0)
+            scale = max(p.beside_scale_sizes * np.sqrt(box_area(first)), p.min_scale_px)
             w[k] = float(np.exp(-g / scale))
-    return _normalise({k: v for k, v in w.items() if v > 0.05}), "replaced"
+    return _normalise({k: v for k, v in w.items() if v > p.replaced_min_weight}), "replaced"
 
 
-# Which segment shapes fit which verb: likelihood of the segment's look given the verb.
-def verb_likelihood(seg: Segment, verb: str | None, floor: float = 0.05) -> float:
-    """``p(segment looks like this | it is the event "verb")``, in ``[floor, 1]``."""
+def _conditions(seg: Segment) -> dict[str, bool]:
+    """The segment facts a verb row's shape entries may depend on (verbs.CONDITIONS)."""
+    return {"has_partners": bool(seg.partners),
+            "on_top": seg.partner_kind in ("under", "covered"),
+            "covered": seg.partner_kind == "covered",
+            "replaced_partner": seg.partner_kind == "replaced" and bool(seg.partners)}
+
+
+def segment_shape(seg: Segment, table: VerbTable | None = None) -> str | None:
+    """The shape of a segment (``"rubbed"``, ``"returned"``, ``"rotated"``, ``"moved"``,
+    ``"appear"``, ``"vanish"``), the first of the table's order that fits; ``None`` if none."""
+    t = table or default_table()
+    th = t.thresholds
+    size = max(seg.size, 1.0)
+    moved = seg.kind == "move" and seg.displacement > th.moved_sizes * size
+    returned = seg.kind == "move" and seg.path > th.returned_path_sizes * size \
+        and seg.displacement < th.returned_disp_of_path * seg.path
+    fits = {"rubbed": returned and seg.reversals >= th.rubbed_reversals,
+            "returned": returned,
+            "rotated": seg.aspect_change > th.rotated_log_aspect
+            and seg.displacement < th.rotated_disp_sizes * size and not moved,
+            "moved": moved, "appear": seg.kind == "appear", "vanish": seg.kind == "vanish"}
+    return next((k for k in t.order if fits[k]), None)
+
+
+def shape_likelihood(seg: Segment, verb: str, floor: float = 0.05,
+                     table: VerbTable | None = None) -> float:
+    """``p(shape of seg | verb)`` from the verb's row of the table, at least ``floor``."""
+    t = table or default_table()
+    shape = segment_shape(seg, t)
+    if shape is None:
+        return floor
+    entry = t.row(verb).shapes.get(shape)
+    return floor if entry is None else max(floor, t.level(entry, _conditions(seg), floor))
+
+
+def hand_factor(seg: Segment, table: VerbTable | None = None) -> float:
+    """People do things with their hands: a change no hand came near is the detector's, not an
+    event. ``no_hand + (1 - no_hand) * hand`` when a hand detector looked, 1 when unknown."""
+    if seg.hand is None:
+        return 1.0
+    t = table or default_table()
+    return t.no_hand + (1.0 - t.no_hand) * seg.hand
+
+
+def rest_factor(seg: Segment, verb: str, table: VerbTable | None = None) -> float:
+    """Verbs that leave the object standing in view: an object not seen at the end was more
+    likely carried through (or a detector's ghost) than put down, unless something hid it."""
+    t = table or default_table()
+    return t.hidden_at_end if seg.end_visible is False and t.row(verb).leaves_in_view else 1.0
+
+
+def verb_likelihood(seg: Segment, verb: str | None, floor: float = 0.05,
+                    table: VerbTable | None = None) -> float:
+    """``p(segment looks like this | it is the event "verb")``, in ``[floor, 1]``: the hand,
+    rest and shape factors (:func:`hand_factor`, :func:`rest_factor`, :func:`shape_likelihood`)
+    of the verb table (:mod:`g2tr_belief.verbs`)."""
     if verb is None:
         return 1.0
-    # people do things with their hands: a change no hand came near is the detector's, not an
-    # event (when a hand detector looked; unknown otherwise)
-    hand = 1.0 if seg.hand is None else 0.1 + 0.9 * seg.hand
-    # verbs that leave the object standing in view: an object not seen at the end was more
-    # likely carried through (or a detector's ghost) than put down, unless something hid it
-    rest = 1.0
-    if seg.end_visible is False and verb in _LEAVES_IN_VIEW:
-        rest = 0.3
-    return max(floor, hand * rest * _shape_likelihood(seg, verb, floor))
-
-
-_LEAVES_IN_VIEW = frozenset({"place", "pick_place", "drop", "move", "push", "near", "rotate",
-                             "wipe", "pour", "stack", "replace", "take_out", "uncover"})
-
-
-def _shape_likelihood(seg: Segment, verb: str, floor: float) -> float:
-    size = max(seg.size, 1.0)
-    moved = seg.kind == "move" and seg.displacement > 0.5 * size
-    returned = seg.kind == "move" and seg.path > 1.5 * size and seg.displacement < 0.5 * seg.path
-    rubbed = returned and seg.reversals >= 2
-    rotated = seg.aspect_change > 0.2 and seg.displacement < 0.5 * size
-    appear, vanish = seg.kind == "appear", seg.kind == "vanish"
-    on_top = seg.partner_kind in ("under", "covered")
-    hi, mid, lo = 1.0, 0.5, 0.15
-    table: dict[str, float]
-    if verb in ("move", "push", "pick_place", "place", "hold"):
-        table = {"moved": hi, "appear": hi if verb in ("place", "pick_place") else mid,
-                 "returned": lo, "rubbed": floor, "rotated": lo, "vanish": lo}
-    elif verb == "drop":
-        table = {"moved": hi, "appear": hi, "returned": lo, "rubbed": floor, "rotated": lo,
-                 "vanish": floor}
-    elif verb == "wipe":
-        table = {"rubbed": hi, "returned": mid, "moved": lo, "appear": floor, "vanish": floor,
-                 "rotated": floor}
-    elif verb == "pour":
-        table = {"returned": hi, "rubbed": lo, "moved": lo, "rotated": mid, "appear": floor,
-                 "vanish": floor}
-    elif verb == "rotate":
-        table = {"rotated": hi, "moved": lo, "returned": lo, "rubbed": floor, "appear": floor,
-                 "vanish": floor}
-    elif verb in ("put_in",):
-        table = {"vanish": hi if seg.partners else lo, "moved": mid if on_top else lo,
-                 "returned": floor, "rubbed": floor, "rotated": floor, "appear": floor}
-    elif verb == "cover":
-        table = {"moved": hi if seg.partner_kind == "covered" else lo, "vanish": lo,
-                 "returned": floor, "rubbed": floor, "rotated": floor, "appear": floor}
-    elif verb == "stack":
-        table = {"moved": hi if on_top else lo, "appear": mid, "returned": floor,
-                 "rubbed": floor, "rotated": floor, "vanish": floor}
-    elif verb in ("uncover", "take_out"):
-        table = {"moved": hi, "appear": hi, "returned": lo, "rubbed": floor, "rotated": floor,
-                 "vanish": floor}
-    elif verb == "swap":
-        table = {"moved": hi, "returned": lo, "appear": floor, "vanish": floor, "rubbed": floor,
-                 "rotated": floor}
-    elif verb == "replace":
-        table = {"appear": hi if seg.partner_kind == "replaced" and seg.partners else mid,
-                 "moved": lo, "returned": floor, "rubbed": floor, "rotated": floor,
-                 "vanish": floor}
-    elif verb == "near":
-        table = {"moved": hi, "appear": hi, "returned": lo, "rubbed": floor, "rotated": floor,
-                 "vanish": floor}
-    else:
-        table = {"moved": mid, "appear": mid, "returned": mid, "rubbed": mid, "rotated": mid,
-                 "vanish": mid}
-    if rubbed:
-        key = "rubbed"
-    elif returned:
-        key = "returned"
-    elif rotated and not moved:
-        key = "rotated"
-    elif moved:
-        key = "moved"
-    elif appear:
-        key = "appear"
-    elif vanish:
-        key = "vanish"
-    else:
-        return floor
-    return max(floor, table.get(key, floor))
-
-
-#: Which kinds of partner can play the target role of a verb.
-_PARTNER_KINDS: dict[str, tuple[str, ...]] = {
-    "pour": ("beside",), "replace": ("replaced",),
-}
+    t = table or default_table()
+    return max(floor, hand_factor(seg, t) * rest_factor(seg, verb, t)
+               * shape_likelihood(seg, verb, floor, t))
 
 
 def role_distribution(seg: Segment, verb: str | None, role: str,
-                      eps: float = 0.02) -> dict[int, float]:
+                      eps: float | None = None, table: VerbTable | None = None) -> dict[int, float]:
     """Which track plays ``role`` in the event ``seg``: track id -> probability.
 
     The acted-on track is the ``object``; the ``target`` is the segment's partner (receiver of a
-    pour, container of a put_in, object covered or stacked on). A vanish segment's acted-on track
-    went *into* its partner, so for put_in the roles read the other way round. Mass ``eps`` stays
-    with the other role's track, so a misread segment costs probability, not the answer.
+    pour, container of a put_in, object covered or stacked on) when its partner kind is one the
+    verb's row allows (``partner_kinds``; any when the row names none). A verb whose row has
+    ``covered_reads_reversed`` (cover) reads a vanish segment from the covered object: the partner
+    that covered it is the object, the vanished track the target. Mass ``eps`` (the table's
+    ``roles.eps`` by default) stays with the other role's track, so a misread segment costs
+    probability, not the answer.
     """
-    fits = verb is None or seg.partner_kind in _PARTNER_KINDS.get(verb, (seg.partner_kind,))
+    t = table or default_table()
+    e = t.role_eps if eps is None else eps
+    row = None if verb is None else t.row(verb)
+    kinds = None if row is None else row.partner_kinds
+    fits = kinds is None or seg.partner_kind in kinds
+    reversed_vanish = row is not None and row.covered_reads_reversed and seg.kind == "vanish"
     if role == "target" and seg.partners and fits:
-        d = {k: (1 - eps) * v for k, v in seg.partners.items()}
-        d[seg.track] = d.get(seg.track, 0.0) + eps
-        return d
+        return _partner_roles(seg, e)
     if role == "target":
-        if verb in ("cover",) and seg.kind == "vanish":
+        if reversed_vanish:
             return {seg.track: 1.0}
-        if verb == "pour":
+        if row is not None and row.handled_receiver is not None:
             # a receiver that was itself handled (lifted to the bottle, put back): the handled
             # object may be the receiver, at a discount against a pour seen from the source
-            return {seg.track: 0.2}
+            return {seg.track: row.handled_receiver}
         return {}
-    if verb == "cover" and seg.kind == "vanish" and seg.partners:
+    if reversed_vanish and seg.partners:
         # the cover event seen from the covered object: the cup that covered it is the object
-        d = {k: (1 - eps) * v for k, v in seg.partners.items()}
-        d[seg.track] = d.get(seg.track, 0.0) + eps
-        return d
+        return _partner_roles(seg, e)
     return {seg.track: 1.0}
+
+
+def _partner_roles(seg: Segment, eps: float) -> dict[int, float]:
+    """The partners with ``1 - eps`` of the mass, the acted-on track with ``eps``."""
+    d = {k: (1 - eps) * v for k, v in seg.partners.items()}
+    d[seg.track] = d.get(seg.track, 0.0) + eps
+    return d

@@ -24,13 +24,16 @@ from scipy.special import logsumexp
 
 from .containment import GONE, HolderBelief, carrier_distribution
 from .event_time import interval_logmass, normalise
+from .geometry import box_area, box_gap, iou_matrix
 from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
-from .geometry import iou_matrix
+from .verbs import VerbTable, default_table
 
-__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "UNSEEN"]
+__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "segment_posterior",
+           "segment_log_prior_terms", "verb_term", "ordinal_term", "time_term", "near_term",
+           "source_term", "replaced_term", "order_term", "relation_terms", "UNSEEN"]
 
 #: Candidate id of "none of the tracked objects" (it has no box).
 UNSEEN = -1
@@ -46,6 +49,11 @@ class PosteriorParams:
     same_event_s: float = 0.5  # events starting this close together are one interaction
     p_unseen: float = 0.02  # prior that the wanted object is none of those ever tracked
     misspecification: float = 0.0  # mass kept for "the evidence models are wrong"
+    same_track_event_s: float = 1.0  # s: events of one track this close are one (ordinals)
+    near_pick_s: float = 2.0  # s: segments of a picked event's track this close share its weight
+    words_class_floor: float = 0.02  # least class fit of a track to a relation's phrase
+    words_unknown: float = 0.3  # fit of a class or colour word to a track with no such evidence
+    words_colour_floor: float = 0.03  # least colour fit of a track to a relation's phrase
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,25 +107,30 @@ class Posterior:
                 "event_seconds": self.event_seconds}
 
 
-def _words_match(tv: TrackView, words: str) -> float:
+def _words_match(tv: TrackView, words: str, p: PosteriorParams | None = None) -> float:
     """How well a track fits a phrase like "green cube": class and colour evidence, in [0, 1]."""
+    p = p or PosteriorParams()
     cls, attrs = _noun_phrase(words)
     s = 1.0
     if cls is not None and tv.class_logp:
-        s *= max(min(1.0, sum(tv.class_p(w) for w in class_match(cls))), 0.02)
+        s *= max(min(1.0, sum(tv.class_p(w) for w in class_match(cls))), p.words_class_floor)
     elif cls is not None:
-        s *= 0.3
+        s *= p.words_unknown
     for a in attrs:
-        s *= max(tv.colors.get(a, 0.0), 0.03) if tv.colors else 0.3
+        s *= max(tv.colors.get(a, 0.0), p.words_colour_floor) if tv.colors else p.words_unknown
     return s
 
 
 def _contains_loglik(ref: str, tracks: Sequence[TrackView],
-                     holders: Mapping[int, HolderBelief], eps: float = 0.02) -> NDArray[np.float64]:
+                     holders: Mapping[int, HolderBelief], eps: float | None = None,
+                     p: PosteriorParams | None = None,
+                     table: VerbTable | None = None) -> NDArray[np.float64]:
     """``log p(the thing called ref is carried by j)`` for every track ``j``: the objects that fit
-    ``ref`` weighted by how well they fit, pushed through their carrier distributions."""
+    ``ref`` weighted by how well they fit, pushed through their carrier distributions, plus
+    ``eps`` (the table's ``relations.contains.eps`` by default)."""
+    e = (table or default_table()).relations.contains_eps if eps is None else eps
     ids = [tv.id for tv in tracks]
-    fit = np.array([_words_match(tv, ref) for tv in tracks])
+    fit = np.array([_words_match(tv, ref, p) for tv in tracks])
     if fit.sum() <= 0:
         return np.zeros(len(ids))
     fit = fit / fit.sum()
@@ -130,209 +143,291 @@ def _contains_loglik(ref: str, tracks: Sequence[TrackView],
         for c, q in carrier_distribution(tv.id, holders, cache).items():
             if isinstance(c, int) and c in index and c != tv.id:
                 mass[index[c]] += fit[i] * q
-    return np.log(eps + mass)
+    return np.log(e + mass)
+
+
+# ---------------------------------------------------------------- the terms of log p(s)
+def verb_term(segs: Sequence[Segment], verb: str | None,
+              table: VerbTable | None = None) -> NDArray[np.float64]:
+    """``log verb_lik(s)``: how well each segment's shape fits the verb (the verb table)."""
+    return np.array([math.log(verb_likelihood(s, verb, table=table)) for s in segs])
+
+
+def ordinal_term(segs: Sequence[Segment], query: Query, id_logp: Mapping[int, float],
+                 fps: float, p: PosteriorParams,
+                 table: VerbTable | None = None) -> NDArray[np.float64] | None:
+    """``log ordinal_prior(s)``: 0 for the segments of the asked interaction ("the second cup I
+    moved"), ``log ordinal_other`` for the rest; ``None`` when the query asks no ordinal or no
+    segment is plausibly an event.
+
+    A segment is an event when its verb likelihood times the identity plausibility of its
+    role's track reaches ``event_threshold`` of the best; one event per track within
+    ``same_track_event_s`` (a carry, a set-down and an appearance are one); events starting
+    within ``same_event_s`` of each other are one interaction (a hand puts two things down, or a
+    detector sees one object as two). The ordinal counts interactions; the picked one's events,
+    and segments of the same tracks starting within ``near_pick_s`` of them, get weight 1.
+    """
+    verb = query.verb
+    if query.ordinal is None or not len(segs):
+        return None
+    idp = {k: math.exp(v) for k, v in id_logp.items()}
+    top = max(idp.values()) if idp else 1.0
+    plaus = np.array([verb_likelihood(s, verb, table=table) * sum(
+        q * idp.get(k, 0.0) / top
+        for k, q in role_distribution(s, verb, query.role, table=table).items())
+        for s in segs])
+    is_event = plaus >= p.event_threshold * plaus.max() if plaus.max() > 0 else plaus > 0
+    events: list[int] = []
+    for i in np.argsort([s.start for s in segs], kind="stable"):
+        if not is_event[i]:
+            continue
+        s = segs[i]
+        if events and any(segs[e].track == s.track
+                          and s.start - segs[e].end <= p.same_track_event_s * fps
+                          for e in events):
+            continue
+        events.append(int(i))
+    if not events:
+        return None
+    groups: list[list[int]] = []
+    for e in events:
+        if groups and segs[e].start - segs[groups[-1][0]].start <= p.same_event_s * fps:
+            groups[-1].append(e)
+        else:
+            groups.append([e])
+    k = query.ordinal
+    pick = groups[k - 1] if 0 < k <= len(groups) else groups[-1] if k == -1 else None
+    w = np.full(len(segs), math.log(p.ordinal_other))
+    if pick is not None:
+        for i, s in enumerate(segs):
+            for e in pick:
+                ps = segs[e]
+                if i == e or (s.track == ps.track
+                              and abs(s.start - ps.start) <= p.near_pick_s * fps):
+                    w[i] = 0.0
+    return w
+
+
+def time_term(segs: Sequence[Segment], time_ll: NDArray[np.float64], fps: float,
+              p: PosteriorParams) -> NDArray[np.float64]:
+    """``log p(time answers | s)``: the event-time likelihood averaged over each segment's
+    frames, padded by ``pad_s`` on both sides."""
+    pad = int(round(p.pad_s * fps))
+    return np.array([interval_logmass(time_ll, s.start - pad, s.end + pad) for s in segs])
+
+
+def near_term(segs: Sequence[Segment], ref: str, tracks: Mapping[int, TrackView],
+              p: PosteriorParams, table: VerbTable | None = None) -> NDArray[np.float64]:
+    """Relation ``near ref``: log of the best ``fit(ref) * exp(-gap / scale)`` over the other
+    tracks at the segment's end (``scale``: the object's size, at least ``min_scale_px``), at
+    least the table's floor."""
+    rel = (table or default_table()).relations
+    rw: list[float] = []
+    for s in segs:
+        me = tracks[s.track].box_at(s.end)
+        best = rel.near_floor
+        for k, tv in tracks.items():
+            if k == s.track or me is None:
+                continue
+            ob = tv.box_at(s.end)
+            if ob is None:
+                continue
+            g = max(0.0, box_gap(me, ob))
+            scale = max(math.sqrt(box_area(me)), rel.near_min_scale_px)
+            best = max(best, _words_match(tv, ref, p) * math.exp(-g / scale))
+        rw.append(math.log(best))
+    return np.array(rw)
+
+
+def source_term(segs: Sequence[Segment], ref: str, tracks: Mapping[int, TrackView],
+                p: PosteriorParams, table: VerbTable | None = None) -> NDArray[np.float64]:
+    """Relation ``source ref`` (poured from the bottle): log of how well the acted-on track
+    fits ``ref``, at least the table's floor."""
+    floor = (table or default_table()).relations.source_floor
+    return np.array([math.log(max(_words_match(tracks[s.track], ref, p), floor)) for s in segs])
+
+
+def replaced_term(segs: Sequence[Segment], ref: str, tracks: Mapping[int, TrackView],
+                  p: PosteriorParams, table: VerbTable | None = None) -> NDArray[np.float64]:
+    """Relation ``replaced ref``: log of the partner mass fitting ``ref`` on segments whose
+    partner was replaced, at least the table's floor."""
+    floor = (table or default_table()).relations.replaced_floor
+    rw = []
+    for s in segs:
+        v = sum(q * _words_match(tracks[k], ref, p) for k, q in s.partners.items()) \
+            if s.partner_kind == "replaced" else 0.0
+        rw.append(math.log(max(v, floor)))
+    return np.array(rw)
+
+
+def order_term(segs: Sequence[Segment], kind: str, sub: Sequence[tuple[Segment, float]],
+               fps: float, table: VerbTable | None = None) -> NDArray[np.float64]:
+    """Relation ``after`` / ``before`` a sub-event: log of the sub-event's mass ending before
+    the segment starts (after) or starting after it ends (before), with the table's slack, at
+    least its floor."""
+    rel = (table or default_table()).relations
+    rw = []
+    for s in segs:
+        if kind == "after":
+            m = sum(q for s2, q in sub if s2.end <= s.start + rel.after_slack_s * fps)
+            rw.append(math.log(max(m, rel.after_floor)))
+        else:
+            m = sum(q for s2, q in sub if s2.start >= s.end - rel.before_slack_s * fps)
+            rw.append(math.log(max(m, rel.before_floor)))
+    return np.array(rw)
+
+
+def relation_terms(segs: Sequence[Segment], query: Query, tracks: Mapping[int, TrackView],
+                   fps: float, p: PosteriorParams,
+                   sub: Sequence[tuple[Segment, float]] | None = None,
+                   table: VerbTable | None = None) -> list[tuple[str, NDArray[np.float64]]]:
+    """``relations(s)``: one named log term per relation of the query that bears on the event
+    (``contains`` bears on the target, not the event: see :func:`answer_query`)."""
+    out: list[tuple[str, NDArray[np.float64]]] = []
+    for rel in query.relations:
+        if rel.kind == "near" and isinstance(rel.ref, str):
+            out.append((f"near '{rel.ref}'", near_term(segs, rel.ref, tracks, p, table)))
+        elif rel.kind == "source" and isinstance(rel.ref, str):
+            out.append((f"source '{rel.ref}'", source_term(segs, rel.ref, tracks, p, table)))
+        elif rel.kind == "replaced" and isinstance(rel.ref, str):
+            out.append((f"replaced '{rel.ref}'", replaced_term(segs, rel.ref, tracks, p, table)))
+        elif rel.kind in ("after", "before") and sub is not None:
+            out.append((rel.kind, order_term(segs, rel.kind, sub, fps, table)))
+    return out
+
+
+def segment_log_prior_terms(segs: Sequence[Segment], query: Query,
+                            tracks: Mapping[int, TrackView], id_logp: Mapping[int, float],
+                            time_ll: NDArray[np.float64] | None, fps: float, p: PosteriorParams,
+                            sub: Sequence[tuple[Segment, float]] | None = None,
+                            table: VerbTable | None = None
+                            ) -> list[tuple[str, NDArray[np.float64]]]:
+    """The named terms of ``log p(s)`` (module docstring), in the order they are summed."""
+    terms = [("verb", verb_term(segs, query.verb, table))]
+    w = ordinal_term(segs, query, id_logp, fps, p, table)
+    if w is not None:
+        terms.append(("ordinal", w))
+    if time_ll is not None:
+        terms.append(("time answers", time_term(segs, time_ll, fps, p)))
+    return terms + relation_terms(segs, query, tracks, fps, p, sub, table)
 
 
 def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[int, TrackView],
                        id_logp: Mapping[int, float], time_ll: NDArray[np.float64] | None,
                        fps: float, p: PosteriorParams,
-                       sub: Sequence[tuple[Segment, float]] | None = None) -> NDArray[np.float64]:
-    """``log p(s)`` (unnormalised) for each segment."""
-    verb = query.verb
-    pad = int(round(p.pad_s * fps))
-    lp = np.array([math.log(verb_likelihood(s, verb)) for s in segs])
-    # plausibility of the asked role's track under the identity evidence, for ordinal counting
-    if query.ordinal is not None and len(segs):
-        idp = {k: math.exp(v) for k, v in id_logp.items()}
-        top = max(idp.values()) if idp else 1.0
-        plaus = np.array([verb_likelihood(s, verb) * sum(
-            q * idp.get(k, 0.0) / top for k, q in role_distribution(s, verb, query.role).items())
-            for s in segs])
-        is_event = plaus >= p.event_threshold * plaus.max() if plaus.max() > 0 else plaus > 0
-        # one event per track within a second: a carry, a set-down and an appearance are one
-        events: list[int] = []
-        for i in np.argsort([s.start for s in segs], kind="stable"):
-            if not is_event[i]:
-                continue
-            s = segs[i]
-            if events and any(segs[e].track == s.track and s.start - segs[e].end <= fps
-                              for e in events):
-                continue
-            events.append(int(i))
-        if events:
-            # events that start within a second of each other are one interaction (a hand puts
-            # two things down, or a detector sees one object as two): the ordinal counts
-            # interactions, and every event of the picked one is a candidate
-            groups: list[list[int]] = []
-            for e in events:
-                if groups and segs[e].start - segs[groups[-1][0]].start <= p.same_event_s * fps:
-                    groups[-1].append(e)
-                else:
-                    groups.append([e])
-            k = query.ordinal
-            pick = groups[k - 1] if 0 < k <= len(groups) else groups[-1] if k == -1 else None
-            w = np.full(len(segs), math.log(p.ordinal_other))
-            if pick is not None:
-                # the picked events and segments of the same tracks close to them
-                for i, s in enumerate(segs):
-                    for e in pick:
-                        ps = segs[e]
-                        if i == e or (s.track == ps.track and abs(s.start - ps.start) <= 2 * fps):
-                            w[i] = 0.0
-            lp = lp + w
-    if time_ll is not None:
-        lp = lp + np.array([interval_logmass(time_ll, s.start - pad, s.end + pad) for s in segs])
-    for rel in query.relations:
-        if rel.kind == "near" and isinstance(rel.ref, str):
-            rw: list[float] = []
-            for s in segs:
-                me = tracks[s.track].box_at(s.end)
-                best = 0.03
-                for k, tv in tracks.items():
-                    if k == s.track or me is None:
-                        continue
-                    ob = tv.box_at(s.end)
-                    if ob is None:
-                        continue
-                    g = max(0.0, float(np.hypot(max(me[0] - ob[2], ob[0] - me[2], 0),
-                                                max(me[1] - ob[3], ob[1] - me[3], 0))))
-                    scale = max(math.sqrt((me[2] - me[0]) * (me[3] - me[1])), 10.0)
-                    best = max(best, _words_match(tv, rel.ref) * math.exp(-g / scale))
-                rw.append(math.log(best))
-            lp = lp + np.array(rw)
-        elif rel.kind in ("replaced", "source") and isinstance(rel.ref, str):
-            rw = []
-            for s in segs:
-                if rel.kind == "source":
-                    v = _words_match(tracks[s.track], rel.ref)
-                else:
-                    v = sum(q * _words_match(tracks[k], rel.ref) for k, q in s.partners.items()) \
-                        if s.partner_kind == "replaced" else 0.0
-                rw.append(math.log(max(v, 0.03)))
-            lp = lp + np.array(rw)
-        elif rel.kind in ("after", "before") and sub is not None:
-            rw = []
-            for s in segs:
-                if rel.kind == "after":
-                    m = sum(q for s2, q in sub if s2.end <= s.start + fps)
-                else:
-                    m = sum(q for s2, q in sub if s2.start >= s.end - fps)
-                rw.append(math.log(max(m, 0.03)))
-            lp = lp + np.array(rw)
+                       sub: Sequence[tuple[Segment, float]] | None = None,
+                       table: VerbTable | None = None) -> NDArray[np.float64]:
+    """``log p(s)`` (unnormalised) for each segment: the sum of
+    :func:`segment_log_prior_terms`, left to right."""
+    terms = segment_log_prior_terms(segs, query, tracks, id_logp, time_ll, fps, p, sub, table)
+    lp = terms[0][1]
+    for _, v in terms[1:]:
+        lp = lp + v
     return lp
 
 
 def segment_posterior(segs: Sequence[Segment], query: Query, tracks: Mapping[int, TrackView],
                       id_logp: Mapping[int, float], time_ll: NDArray[np.float64] | None,
                       fps: float, p: PosteriorParams,
-                      sub: Sequence[tuple[Segment, float]] | None = None) -> list[tuple[Segment, float]]:
+                      sub: Sequence[tuple[Segment, float]] | None = None,
+                      table: VerbTable | None = None) -> list[tuple[Segment, float]]:
     """``p(s | evidence)`` over segments of a (sub-)query, by its verb and role alone."""
     if not segs:
         return []
-    lp = _segment_log_prior(segs, query, tracks, id_logp, time_ll, fps, p, sub)
+    lp = _segment_log_prior(segs, query, tracks, id_logp, time_ll, fps, p, sub, table)
     role_lp = np.array([logsumexp([math.log(max(q, 1e-300)) + id_logp.get(k, -np.inf)
-                                   for k, q in role_distribution(s, query.verb, query.role).items()]
+                                   for k, q in role_distribution(s, query.verb, query.role,
+                                                                 table=table).items()]
                                   or [-np.inf]) for s in segs])
     post = normalise(lp + role_lp)
     return [(s, float(math.exp(v))) for s, v in zip(segs, post, strict=True) if np.isfinite(v)]
 
 
-def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
-                 contributions: Mapping[str, NDArray[np.float64]],
-                 time_ll: NDArray[np.float64] | None, holders: Mapping[int, HolderBelief],
-                 frame: int, n_frames: int, fps: float,
-                 params: PosteriorParams | None = None,
-                 sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None,
-                 parts: Mapping[int, int] | None = None) -> Posterior:
-    """The posterior of ``query`` given everything the belief holds (see the module docstring)."""
-    p = params or PosteriorParams()
-    by_id = {tv.id: tv for tv in tracks}
-    ids = [tv.id for tv in tracks]
-    n = len(ids)
-    contributions = dict(contributions)
-    for rel in query.relations:
-        if rel.kind == "contains" and isinstance(rel.ref, str) and n:
-            contributions[f"holds '{rel.ref}'"] = _contains_loglik(rel.ref, tracks, holders)
-    id_ll = np.zeros(n)
-    for v in contributions.values():
-        id_ll = id_ll + v
-    id_logp = {k: float(v) for k, v in zip(ids, id_ll, strict=True)}
-    # "None of the tracked objects": the wanted thing was never seen. It fits the user's class
-    # word as well as any track can, and gets the least support any track got from every other
-    # answer (those pointed at objects that were seen).
+def _unseen_loglik(contributions: Mapping[str, NDArray[np.float64]]) -> float:
+    """Identity log-likelihood of "none of the tracked objects": it fits the user's class word as
+    well as any track can (log 1 = 0), and gets the least support any track got from every
+    other answer (those pointed at objects that were seen)."""
     unseen_ll = 0.0
     for name, v in contributions.items():
         if len(v):
-            # a class word fits the unseen object perfectly (log 1 = 0)
             unseen_ll += 0.0 if name.startswith("class word") else float(np.min(v))
+    return unseen_ll
+
+
+def _sub_event(query: Query, segs: Sequence[Segment], ids: Sequence[int],
+               by_id: Mapping[int, TrackView], fps: float, p: PosteriorParams,
+               sub_time_ll: Mapping[int, NDArray[np.float64]] | None,
+               table: VerbTable | None) -> list[tuple[Segment, float]] | None:
+    """The segment posterior of the query's (last) ``after`` / ``before`` sub-query, if any."""
+    sub = None
+    for r, rel in enumerate(query.relations):
+        if rel.kind in ("after", "before") and isinstance(rel.ref, Query):
+            sub_ll = None if sub_time_ll is None else sub_time_ll.get(r)
+            sub_id = {k: 0.0 for k in ids}
+            sub = segment_posterior(segs, rel.ref, by_id, sub_id, sub_ll, fps, p, table=table)
+    return sub
+
+
+def _event_joint(query: Query, segs: Sequence[Segment], seg_lp: NDArray[np.float64],
+                 ids: Sequence[int], id_ll: NDArray[np.float64], unseen_ll: float,
+                 none_lp: float, p: PosteriorParams, table: VerbTable | None
+                 ) -> tuple[NDArray[np.float64], float, NDArray[np.float64], float]:
+    """The joint ``log p(j, s)`` normalised and marginalised: ``(log p(j) per track, log p(unseen),
+    p(s) per segment, p(none of the segments))``.
+
+    ``log p(j, s) = log p(s) + log p(j | s) + identity(j) + log(1 - p_unseen)`` for a segment;
+    "none of the segments" spreads ``none_lp`` evenly over the tracks, and the unseen object
+    takes ``none_lp + unseen_ll + log p_unseen``."""
+    n = len(ids)
     lp_seen, lp_unseen = math.log1p(-p.p_unseen), math.log(p.p_unseen)
-    pad = int(round(p.pad_s * fps))
-    flat_time = time_ll if time_ll is not None else np.zeros(n_frames)
-    seg_post: list[tuple[Segment, float]] = []
-    unseen_lp = -math.inf
-    if n == 0:
-        target_lp = np.zeros(0)
-        event_lp = normalise(flat_time.copy())
-    elif query.verb is None:
-        both = normalise(np.append(id_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
-        target_lp, unseen_lp = both[:-1], float(both[-1])
-        event_lp = np.full(n_frames, -np.inf)
-    else:
-        sub = None
-        for r, rel in enumerate(query.relations):
-            if rel.kind in ("after", "before") and isinstance(rel.ref, Query):
-                sub_ll = None if sub_time_ll is None else sub_time_ll.get(r)
-                sub_id = {k: 0.0 for k in ids}
-                sub = segment_posterior(segs, rel.ref, by_id, sub_id, sub_ll, fps, p)
-        seg_lp = _segment_log_prior(segs, query, by_id, id_logp, time_ll, fps, p, sub) \
-            if segs else np.zeros(0)
-        # "none of the segments": the target is any track, the event any frame
-        none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
-        joint: list[tuple[int, int, float]] = []  # (segment index or -1, track index, log p)
-        index = {k: i for i, k in enumerate(ids)}
-        for si, s in enumerate(segs):
-            for k, q in role_distribution(s, query.verb, query.role).items():
-                if k in index and q > 0:
-                    joint.append((si, index[k], seg_lp[si] + math.log(q) + id_ll[index[k]]
-                                  + lp_seen))
-        for i in range(n):
-            joint.append((-1, i, none_lp - math.log(n) + id_ll[i] + lp_seen))
-        joint.append((-1, n, none_lp + unseen_ll + lp_unseen))
-        jl = np.array([x[2] for x in joint])
-        if not np.isfinite(jl).any():
-            # certain cards that contradict each other rule out everything: say nothing
-            # rather than divide zero by zero
-            jl = np.zeros(len(jl))
-        z = logsumexp(jl)
-        jl = jl - z
-        target_lp = np.full(n + 1, -np.inf)
-        seg_mass = np.zeros(len(segs))
-        none_mass = 0.0
-        for (si, ti, _), v in zip(joint, jl, strict=True):
-            target_lp[ti] = np.logaddexp(target_lp[ti], v)
-            if si >= 0:
-                seg_mass[si] += math.exp(v)
-            else:
-                none_mass += math.exp(v)
-        target_lp, unseen_lp = target_lp[:-1], float(target_lp[-1])
-        seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]
-        # event frame: each segment spreads its mass over its padded span, times the answers
-        lik = np.full(n_frames, none_mass / n_frames)
-        for s, m in seg_post:
-            a, b = max(s.start - pad, 0), min(s.end + pad, n_frames - 1)
-            if b >= a and m > 0:
-                lik[a:b + 1] += m / (b - a + 1)
-        with np.errstate(divide="ignore"):
-            event_lp = normalise(np.log(lik) + flat_time)
-    target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp, strict=True)}
-    p_unseen_post = math.exp(unseen_lp) if n else 0.0
-    lam = p.misspecification
-    if lam > 0 and n:
-        # the likelihood models are approximations: with probability `lam` they are wrong and
-        # the answer is any of the objects, which keeps `p` honest about that (calibration)
-        target_p = {k: (1 - lam) * v + lam / n for k, v in target_p.items()}
-        p_unseen_post *= 1 - lam
-    # carriers at the answer frame, and mass over coinciding boxes
+    joint: list[tuple[int, int, float]] = []  # (segment index or -1, track index, log p)
+    index = {k: i for i, k in enumerate(ids)}
+    for si, s in enumerate(segs):
+        for k, q in role_distribution(s, query.verb, query.role, table=table).items():
+            if k in index and q > 0:
+                joint.append((si, index[k], seg_lp[si] + math.log(q) + id_ll[index[k]]
+                              + lp_seen))
+    for i in range(n):
+        joint.append((-1, i, none_lp - math.log(n) + id_ll[i] + lp_seen))
+    joint.append((-1, n, none_lp + unseen_ll + lp_unseen))
+    jl = np.array([x[2] for x in joint])
+    if not np.isfinite(jl).any():
+        # certain cards that contradict each other rule out everything: say nothing
+        # rather than divide zero by zero
+        jl = np.zeros(len(jl))
+    z = logsumexp(jl)
+    jl = jl - z
+    target_lp = np.full(n + 1, -np.inf)
+    seg_mass = np.zeros(len(segs))
+    none_mass = 0.0
+    for (si, ti, _), v in zip(joint, jl, strict=True):
+        target_lp[ti] = np.logaddexp(target_lp[ti], v)
+        if si >= 0:
+            seg_mass[si] += math.exp(v)
+        else:
+            none_mass += math.exp(v)
+    return target_lp[:-1], float(target_lp[-1]), seg_mass, none_mass
+
+
+def _event_frame_logp(seg_post: Sequence[tuple[Segment, float]], none_mass: float,
+                      flat_time: NDArray[np.float64], n_frames: int,
+                      pad: int) -> NDArray[np.float64]:
+    """``log p(event frame)``: each segment spreads its mass over its padded span, "none" over
+    every frame, times the time answers' likelihood."""
+    lik = np.full(n_frames, none_mass / n_frames)
+    for s, m in seg_post:
+        a, b = max(s.start - pad, 0), min(s.end + pad, n_frames - 1)
+        if b >= a and m > 0:
+            lik[a:b + 1] += m / (b - a + 1)
+    with np.errstate(divide="ignore"):
+        return normalise(np.log(lik) + flat_time)
+
+
+def _candidates(target_p: Mapping[int, float], p_unseen_post: float, ids: Sequence[int],
+                by_id: Mapping[int, TrackView], holders: Mapping[int, HolderBelief], frame: int,
+                p: PosteriorParams, parts: Mapping[int, int] | None) -> tuple[Candidate, ...]:
+    """Target mass pushed to its carriers at the answer frame, summed over coinciding boxes,
+    most mass first."""
     groups: list[dict[str, object]] = []
     carriers: dict[int, dict[int | str, float]] = {}
     for k in ids:
@@ -351,13 +446,71 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                 cb = by_id[c].box_at(frame) if isinstance(c, int) else None
                 box = None if cb is None else tuple(float(x) for x in cb)
             _add(groups, k, c, box, mass, p.same_box_iou)
-    if n and p_unseen_post > 0:
+    if ids and p_unseen_post > 0:
         _add(groups, UNSEEN, GONE, None, p_unseen_post, p.same_box_iou)
     groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
-    cands = tuple(Candidate(id="unseen" if g["top"] == UNSEEN else f"t{g['top']}",
-                            p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
-                            box=g["box"], carrier=None if g["carrier"] == GONE  # type: ignore[arg-type]
-                            else f"t{g['carrier']}") for g in groups)
+    return tuple(Candidate(id="unseen" if g["top"] == UNSEEN else f"t{g['top']}",
+                           p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
+                           box=g["box"], carrier=None if g["carrier"] == GONE  # type: ignore[arg-type]
+                           else f"t{g['carrier']}") for g in groups)
+
+
+def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
+                 contributions: Mapping[str, NDArray[np.float64]],
+                 time_ll: NDArray[np.float64] | None, holders: Mapping[int, HolderBelief],
+                 frame: int, n_frames: int, fps: float,
+                 params: PosteriorParams | None = None,
+                 sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None,
+                 parts: Mapping[int, int] | None = None,
+                 table: VerbTable | None = None) -> Posterior:
+    """The posterior of ``query`` given everything the belief holds (see the module docstring).
+
+    ``table`` is the verb table (:mod:`g2tr_belief.verbs`; the shipped one by default)."""
+    p = params or PosteriorParams()
+    by_id = {tv.id: tv for tv in tracks}
+    ids = [tv.id for tv in tracks]
+    n = len(ids)
+    contributions = dict(contributions)
+    for rel in query.relations:
+        if rel.kind == "contains" and isinstance(rel.ref, str) and n:
+            contributions[f"holds '{rel.ref}'"] = _contains_loglik(rel.ref, tracks, holders,
+                                                                   p=p, table=table)
+    id_ll = np.zeros(n)
+    for v in contributions.values():
+        id_ll = id_ll + v
+    id_logp = {k: float(v) for k, v in zip(ids, id_ll, strict=True)}
+    unseen_ll = _unseen_loglik(contributions)
+    flat_time = time_ll if time_ll is not None else np.zeros(n_frames)
+    seg_post: list[tuple[Segment, float]] = []
+    unseen_lp = -math.inf
+    if n == 0:
+        target_lp = np.zeros(0)
+        event_lp = normalise(flat_time.copy())
+    elif query.verb is None:
+        lp_seen, lp_unseen = math.log1p(-p.p_unseen), math.log(p.p_unseen)
+        both = normalise(np.append(id_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
+        target_lp, unseen_lp = both[:-1], float(both[-1])
+        event_lp = np.full(n_frames, -np.inf)
+    else:
+        sub = _sub_event(query, segs, ids, by_id, fps, p, sub_time_ll, table)
+        seg_lp = _segment_log_prior(segs, query, by_id, id_logp, time_ll, fps, p, sub, table) \
+            if segs else np.zeros(0)
+        # "none of the segments": the target is any track, the event any frame
+        none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
+        target_lp, unseen_lp, seg_mass, none_mass = _event_joint(
+            query, segs, seg_lp, ids, id_ll, unseen_ll, none_lp, p, table)
+        seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]
+        event_lp = _event_frame_logp(seg_post, none_mass, flat_time, n_frames,
+                                     int(round(p.pad_s * fps)))
+    target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp, strict=True)}
+    p_unseen_post = math.exp(unseen_lp) if n else 0.0
+    lam = p.misspecification
+    if lam > 0 and n:
+        # the likelihood models are approximations: with probability `lam` they are wrong and
+        # the answer is any of the objects, which keeps `p` honest about that (calibration)
+        target_p = {k: (1 - lam) * v + lam / n for k, v in target_p.items()}
+        p_unseen_post *= 1 - lam
+    cands = _candidates(target_p, p_unseen_post, ids, by_id, holders, frame, p, parts)
     return Posterior(query=query, frame=frame, fps=fps, candidates=cands, target_p=target_p,
                      event_logp=event_lp, segment_p=tuple(seg_post), contributions=contributions,
                      track_ids=tuple(ids), holders=holders)

@@ -24,11 +24,14 @@ __all__ = ["StitchParams", "stitch_tracks", "merge_views", "split_jumps"]
 
 @dataclass(frozen=True, slots=True)
 class StitchParams:
+    """When fragments are one object (object sizes: median square root of box area, px)."""
+
     max_shared_frames: int = 1  # seen together in more frames than this: two objects
     max_gap_size: float = 1.0  # centre distance at hand-over, in object sizes
-    min_class_similarity: float = 0.3
+    min_class_similarity: float = 0.3  # sum_c p_a(c) p_b(c) below this: different classes
     max_jump_sizes: float = 2.5  # between two sightings close in time, a longer jump is two objects
-    jump_window_s: float = 0.5
+    jump_window_s: float = 0.5  # s: sightings this close in time are "close in time"
+    max_size_ratio: float = 1.6  # median sizes further apart than this ratio: two objects
 
 
 def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
@@ -66,14 +69,14 @@ def _class_sim(a: TrackView, b: TrackView) -> float:
     return float(sum(a.class_p(c) * b.class_p(c) for c in a.class_logp))
 
 
-def _handover_distance(a: TrackView, b: TrackView) -> float:
+def _handover_distance(a: TrackView, b: TrackView, max_size_ratio: float = 1.6) -> float:
     """Smallest centre distance, in sizes, between a seen box of ``a`` and the nearest-in-time
     seen box of ``b``, over the frames where the sighting switches between them."""
     fa, fb = a.seen_frames, b.seen_frames
     ca, cb = box_centre(a.seen_boxes), box_centre(b.seen_boxes)
     sa = float(np.median(np.sqrt(np.prod(box_size(a.seen_boxes), axis=1))))
     sb = float(np.median(np.sqrt(np.prod(box_size(b.seen_boxes), axis=1))))
-    if abs(math.log(max(sa, 1e-6) / max(sb, 1e-6))) > math.log(1.6):
+    if abs(math.log(max(sa, 1e-6) / max(sb, 1e-6))) > math.log(max_size_ratio):
         return math.inf  # clearly different sizes
     idx = np.clip(np.searchsorted(fb, fa), 0, len(fb) - 1)
     prev = np.clip(idx - 1, 0, len(fb) - 1)
@@ -121,7 +124,7 @@ def stitch_tracks(tracks: Sequence[TrackView],
                 continue
             if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
                 continue
-            d = _handover_distance(tracks[i], tracks[j])
+            d = _handover_distance(tracks[i], tracks[j], p.max_size_ratio)
             if d <= p.max_gap_size:
                 pairs.append((d, i, j))
     parent = list(range(n))
