@@ -3,7 +3,9 @@ vanished into what, and what each of those looks like in terms of the query verb
 
 A :class:`Segment` is one candidate event: a stretch of frames in which one track was acted on.
 :func:`extract_segments` finds them in :class:`~g2tr_belief.history.TrackView` histories;
-:func:`verb_likelihood` scores how well a segment fits a verb (a likelihood in ``[floor, 1]``) and
+:func:`verb_likelihood` scores how well a segment fits a verb (a likelihood in ``[floor, 1]``, from
+the verb table of :mod:`g2tr_belief.verbs`: :func:`segment_shape` names the segment's shape, the
+verb's row gives its likelihood) and
 :func:`role_distribution` says which track plays the asked role (the acted-on object, or the
 receiver / container / covered object). All pure functions.
 """
@@ -270,7 +272,7 @@ def _partners_move(tv: TrackView, by_id: Mapping[int, TrackView], far_frame: int
         fb = other.box_at(far_frame)
         if fb is not None:
             g = box_gap(far_box, fb)
-            scale = max(p.beside_scale_sizes * np.sqrt(box_area(far_box)), p.min_scale_px)
+            scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(far_box))), p.min_scale_px)
             beside[k] = float(np.exp(-g / scale))
     if under:
         vanished_any = any(by_id[k].last_seen <= end + win for k in under)
@@ -314,7 +316,7 @@ def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
             ob = other.box_at(other.last_seen)
             assert ob is not None
             g = box_gap(first, ob)
-            scale = max(p.beside_scale_sizes * np.sqrt(box_area(first)), p.min_scale_px)
+            scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(first))), p.min_scale_px)
             w[k] = float(np.exp(-g / scale))
     return _normalise({k: v for k, v in w.items() if v > p.replaced_min_weight}), "replaced"
 

@@ -6,8 +6,14 @@ and ``j`` a track::
     log p(j, s) = identity(j) + log p(s) + log p(j | s)
     log p(s)    = log ordinal_prior(s) + log verb_lik(s) + log p(time answers | s) + relations(s)
 
-``p(time answers | s)`` averages the event-time likelihood over the segment's frames; ``p(j | s)``
-is the role distribution (the acted-on track, or the receiver / container). The target's
+One function per term: :func:`ordinal_term` (``log ordinal_prior``), :func:`verb_term`
+(``log verb_lik``, from the verb table of :mod:`g2tr_belief.verbs`), :func:`time_term` (the
+event-time likelihood averaged over the segment's padded frames) and :func:`relation_terms`
+(:func:`near_term`, :func:`source_term`, :func:`replaced_term`, :func:`order_term`, with the
+table's ``relations`` numbers); :func:`segment_log_prior_terms` lists them by name and
+``_segment_log_prior`` sums them (verb, ordinal, time, relations, left to right). ``p(j | s)`` is
+the role distribution (the acted-on track, or the receiver / container); ``identity(j)`` sums the
+named identity contributions, plus ``holds 'ref'`` for a ``contains`` relation. The target's
 carrier at the last frame (the containment graph) turns ``p(j)`` into mass over boxes; mass on
 coinciding boxes is summed; the MAP box is the one with most mass and ``p`` is that mass.
 """
@@ -41,6 +47,8 @@ UNSEEN = -1
 
 @dataclass(frozen=True, slots=True)
 class PosteriorParams:
+    """Priors and thresholds of the joint posterior (probabilities unless a unit is given)."""
+
     pad_s: float = 1.0  # an event answer may fall this far outside the segment
     p_no_event: float = 0.02  # prior mass of "none of the segments is the event"
     ordinal_other: float = 0.05  # weight of a segment that is not the asked ordinal

@@ -8,9 +8,16 @@ import numpy as np
 import pytest
 
 from g2tr_belief.history import TrackView
-from g2tr_belief.interaction import (Segment, extract_segments, hand_factor, rest_factor,
-                                     role_distribution, segment_shape, shape_likelihood,
-                                     verb_likelihood)
+from g2tr_belief.interaction import (
+    Segment,
+    extract_segments,
+    hand_factor,
+    rest_factor,
+    role_distribution,
+    segment_shape,
+    shape_likelihood,
+    verb_likelihood,
+)
 from g2tr_belief.verbs import DEFAULT_PATH, default_table, load_verb_table
 
 FPS = 10.0

@@ -1,0 +1,150 @@
+"""posterior: answer_query on hand-made tracks and segments with the posterior worked by hand,
+and the terms of log p(s) one by one (defaults: p_no_event = p_unseen = 0.02, pad 1 s)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from g2tr_belief.history import TrackView
+from g2tr_belief.interaction import Segment
+from g2tr_belief.posterior import (
+    PosteriorParams,
+    answer_query,
+    near_term,
+    order_term,
+    ordinal_term,
+    replaced_term,
+    segment_log_prior_terms,
+    source_term,
+    time_term,
+    verb_term,
+)
+from g2tr_belief.query import Query, Relation
+
+FPS, N = 10.0, 100
+P = PosteriorParams()
+
+
+def still(tid, x, cls=None, n=N, size=20.0):
+    """A track standing at (x, 100) for frames 0 .. n-1."""
+    f = np.arange(n)
+    b = np.tile([x - size / 2, 100 - size / 2, x + size / 2, 100 + size / 2], (n, 1))
+    return TrackView(id=tid, frames=f, boxes=b.astype(np.float64), seen=np.ones(n, dtype=bool),
+                     class_logp={} if cls is None else {cls: 0.0})
+
+
+def moved(tid, start, end):
+    """A segment of track ``tid`` whose shape is "moved" (100 px, size 20)."""
+    return Segment(track=tid, start=start, end=end, kind="move", displacement=100.0,
+                   path=100.0, size=20.0)
+
+
+def ask(query, tracks, segs, time_ll=None):
+    return answer_query(query, tracks, segs, {}, time_ll, {}, frame=N - 1, n_frames=N, fps=FPS)
+
+
+def test_one_move_segment():
+    tracks = [still(0, 100), still(1, 300)]
+    post = ask(Query("the thing I moved", verb="move"), tracks, [moved(0, 40, 49)])
+    # weights: the segment 1 x 0.98; "none of the segments" 0.02 spread over the two tracks
+    # (0.98 x 0.01 each) and the unseen object (0.02 x 0.02); they sum to 1
+    assert post.target_p[0] == pytest.approx(0.98 + 0.0098, rel=1e-12)
+    assert post.target_p[1] == pytest.approx(0.0098, rel=1e-12)
+    assert [c.id for c in post.candidates] == ["t0", "t1", "unseen"]
+    assert post.candidates[2].p == pytest.approx(0.0004, rel=1e-9)
+    assert post.box == (90.0, 90.0, 110.0, 110.0) and post.p == pytest.approx(0.9898)
+    assert post.segment_p[0][1] == pytest.approx(0.98, rel=1e-12)
+    # event frame: 0.02 / 100 on every frame, plus 0.98 / 30 on the padded span 30 .. 59
+    p_frame = np.exp(post.event_logp)
+    assert p_frame[30:60].sum() == pytest.approx(0.986, rel=1e-12)
+    assert p_frame[0] == pytest.approx(0.0002, rel=1e-12)
+    assert post.event_seconds == 3.0
+
+
+def test_time_answers_weigh_two_segments():
+    tracks = [still(0, 100), still(1, 300)]
+    segs = [moved(0, 20, 29), moved(1, 70, 79)]
+    # the answers are 4x likelier on frames before 50
+    tl = np.where(np.arange(N) < 50, 0.0, math.log(0.25))
+    post = ask(Query("the thing I moved", verb="move"), tracks, segs, tl)
+    # p(time | A) = 1 (span 10 .. 39), p(time | B) = 0.25 (span 60 .. 89), p(time | none) =
+    # (50 + 12.5) / 100 = 0.625: weights 0.98, 0.245, 0.0125 x 0.49 twice, 0.0125 x 0.02
+    z = 0.98 + 0.245 + 2 * 0.0125 * 0.49 + 0.0125 * 0.02
+    assert z == pytest.approx(1.2375)
+    assert post.target_p[0] == pytest.approx((0.98 + 0.006125) / z, rel=1e-12)
+    assert post.target_p[1] == pytest.approx((0.245 + 0.006125) / z, rel=1e-12)
+    assert [m for _, m in post.segment_p] == pytest.approx([0.98 / z, 0.245 / z], rel=1e-12)
+
+
+def test_the_second_interaction_is_picked_by_the_ordinal():
+    tracks = [still(0, 100), still(1, 300)]
+    segs = [moved(0, 20, 29), moved(1, 70, 79)]
+    q = Query("the second thing I moved", verb="move", ordinal=2)
+    # both segments are events (verb 1 x identity 1); 50 frames apart: two interactions
+    w = ordinal_term(segs, q, {0: 0.0, 1: 0.0}, FPS, P)
+    assert w is not None and list(w) == [math.log(0.05), 0.0]
+    post = ask(q, tracks, segs)
+    z = 0.05 * 0.98 + 0.98 + 0.02
+    assert post.target_p[1] == pytest.approx((0.98 + 0.0098) / z, rel=1e-12)
+    assert post.target_p[0] == pytest.approx((0.049 + 0.0098) / z, rel=1e-12)
+    # two events of one interaction (starting 0.3 s apart): "second" picks nothing
+    close = [moved(0, 20, 29), moved(1, 23, 32)]
+    assert list(ordinal_term(close, q, {0: 0.0, 1: 0.0}, FPS, P)) == [math.log(0.05)] * 2
+    assert ordinal_term(segs, Query("x", verb="move"), {}, FPS, P) is None
+
+
+def test_no_verb_is_identity_alone():
+    tracks = [still(0, 100), still(1, 300)]
+    contrib = {"class word 'cup'": np.log(np.array([0.9, 0.1]))}
+    post = answer_query(Query("the cup", object_class="cup"), tracks, [], contrib, None, {},
+                        frame=N - 1, n_frames=N, fps=FPS)
+    # 0.98 / 2 x (0.9, 0.1) and the unseen object 0.02 x 1 (a class word fits it): z = 0.51
+    assert post.target_p[0] == pytest.approx(0.441 / 0.51, rel=1e-12)
+    assert post.target_p[1] == pytest.approx(0.049 / 0.51, rel=1e-12)
+    assert post.event_seconds is None
+
+
+def test_verb_and_time_terms():
+    segs = [moved(0, 20, 29), Segment(track=1, start=50, end=55, kind="vanish", size=20.0)]
+    assert list(verb_term(segs, "move")) == [0.0, math.log(0.15)]
+    assert list(verb_term(segs, "put_in")) == [math.log(0.15), math.log(0.15)]
+    tl = np.log(np.where(np.arange(N) < 40, 1.0, 0.5))
+    # spans 10 .. 39 (all 1) and 40 .. 65 (all 0.5)
+    assert time_term(segs, tl, FPS, P) == pytest.approx([0.0, math.log(0.5)], abs=1e-12)
+
+
+def test_relation_terms():
+    tracks = {0: still(0, 100, "ball"), 1: still(1, 150, "cup"), 2: still(2, 400)}
+    segs = [moved(0, 20, 29), moved(2, 20, 29)]
+    # near 'cup': from track 0 the cup is 30 px away, scale max(sqrt(400), 10) = 20 px:
+    # exp(-1.5); from track 2 the cup is 230 px away (exp(-11.5) < the 0.03 floor)
+    assert near_term(segs, "cup", tracks, P) == pytest.approx([-1.5, math.log(0.03)])
+    # source 'cup': the acted-on track's fit (ball: class floor 0.02 -> relation floor 0.03;
+    # no class evidence: 0.3)
+    assert source_term(segs, "cup", tracks, P) == pytest.approx([math.log(0.03), math.log(0.3)])
+    rep = [Segment(track=0, start=20, end=29, kind="appear", partners={1: 0.5, 2: 0.5},
+                   partner_kind="replaced")]
+    # half the partner mass on the cup (fit 1), half on track 2 (no class evidence, 0.3)
+    assert replaced_term(rep, "cup", tracks, P) == pytest.approx([math.log(0.5 + 0.15)])
+    sub = [(moved(1, 10, 30), 0.7), (moved(1, 60, 80), 0.3)]
+    # after: sub-events ending by the start + 1 s (39): 0.7; before: starting from end - 1 s (19)
+    assert order_term(segs[:1], "after", sub, FPS) == pytest.approx([math.log(0.7)])
+    assert order_term(segs[:1], "before", sub, FPS) == pytest.approx([math.log(0.3)])
+    assert order_term(segs[:1], "after", [(moved(1, 60, 80), 1.0)], FPS) == \
+        pytest.approx([math.log(0.03)])
+
+
+def test_log_prior_is_the_sum_of_its_named_terms():
+    tracks = {0: still(0, 100, "ball"), 1: still(1, 150, "cup")}
+    segs = [moved(0, 20, 29), moved(1, 60, 69)]
+    q = Query("the first ball I moved near the cup", verb="move", ordinal=1,
+              relations=(Relation("near", "cup"),))
+    tl = np.zeros(N)
+    terms = segment_log_prior_terms(segs, q, tracks, {0: 0.0, 1: 0.0}, tl, FPS, P)
+    assert [name for name, _ in terms] == ["verb", "ordinal", "time answers", "near 'cup'"]
+    total = sum(v for _, v in terms)
+    assert total[1] == pytest.approx(math.log(0.05) + math.log(0.03))
+    # the ball ends 30 px from the cup: exp(-1.5); near for the cup itself: the ball has the
+    # class floor 0.02 x exp(-1.5) < 0.03
+    assert total[0] == pytest.approx(-1.5)
