@@ -30,12 +30,13 @@ it has a name and a reason. Its sections:
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
+
+from .versioned import check_format, load_versioned
 
 __all__ = ["FORMAT", "SHAPES", "CONDITIONS", "ShapeThresholds", "VerbRow", "RelationTerms",
            "VerbTable", "load_verb_table", "default_table"]
@@ -117,12 +118,17 @@ class VerbTable:
         return floor if name == "floor" else self.levels[name]
 
 
+def _field(sec: Mapping[str, Any], key: str, where: str) -> Any:
+    if not isinstance(sec, Mapping) or key not in sec:
+        raise ValueError(f"{where}: missing field {key!r}")
+    return sec[key]
+
+
 def _value(sec: Mapping[str, Any], key: str, where: str) -> Any:
-    try:
-        item = sec[key]
-    except KeyError:
-        raise ValueError(f"{where}: missing field {key!r}") from None
-    return item["value"] if isinstance(item, Mapping) else item
+    item = _field(sec, key, where)
+    if isinstance(item, Mapping):
+        return _field(item, "value", f"{where}.{key}")
+    return item
 
 
 def _entry(e: Any, where: str) -> Entry:
@@ -156,11 +162,10 @@ def _row(verb: str, d: Mapping[str, Any], where: str) -> VerbRow:
 
 def parse_verb_table(d: Mapping[str, Any], where: str = "verb table") -> VerbTable:
     """A :class:`VerbTable` from the table's JSON object; errors name the field."""
-    if d.get("format") != FORMAT:
-        raise ValueError(f"{where}: field 'format' must be {FORMAT!r}, got {d.get('format')!r}")
-    lv = d["levels"]
+    check_format(d.get("format"), FORMAT.split("/")[0], 1, file=where)
+    lv = _field(d, "levels", where)
     levels = {k: float(_value(lv, k, f"{where}.levels")) for k in ("hi", "mid", "lo")}
-    sh = d["shapes"]
+    sh = _field(d, "shapes", where)
     w = f"{where}.shapes"
     th = ShapeThresholds(
         moved_sizes=float(_value(sh, "moved_sizes", w)),
@@ -172,7 +177,9 @@ def parse_verb_table(d: Mapping[str, Any], where: str = "verb table") -> VerbTab
     order = tuple(str(s) for s in sh.get("order", SHAPES))
     if sorted(order) != sorted(SHAPES):
         raise ValueError(f"{w}.order: must list each of {SHAPES} once")
-    fa, ro, rel = d["factors"], d["roles"], d["relations"]
+    fa, ro = _field(d, "factors", where), _field(d, "roles", where)
+    rel = {k: _field(_field(d, "relations", where), k, f"{where}.relations")
+           for k in ("near", "source", "replaced", "after", "before", "contains")}
     w = f"{where}.relations"
     relations = RelationTerms(
         near_floor=float(_value(rel["near"], "floor", f"{w}.near")),
@@ -184,24 +191,21 @@ def parse_verb_table(d: Mapping[str, Any], where: str = "verb table") -> VerbTab
         before_floor=float(_value(rel["before"], "floor", f"{w}.before")),
         before_slack_s=float(_value(rel["before"], "slack_s", f"{w}.before")),
         contains_eps=float(_value(rel["contains"], "eps", f"{w}.contains")))
-    verbs = {str(v): _row(str(v), r, f"{where}.verbs.{v}") for v, r in d["verbs"].items()}
+    verbs = {str(v): _row(str(v), r, f"{where}.verbs.{v}")
+             for v, r in _field(d, "verbs", where).items()}
     return VerbTable(levels=levels, thresholds=th, order=order,
                      no_hand=float(_value(fa, "no_hand", f"{where}.factors")),
                      hidden_at_end=float(_value(fa, "hidden_at_end", f"{where}.factors")),
                      role_eps=float(_value(ro, "eps", f"{where}.roles")),
-                     verbs=verbs, default=_row("*", d["default"], f"{where}.default"),
+                     verbs=verbs, default=_row("*", _field(d, "default", where), f"{where}.default"),
                      relations=relations)
 
 
 def load_verb_table(path: str | Path | None = None) -> VerbTable:
     """Read a verb table (the shipped ``data/verbs.json`` by default)."""
     p = Path(path) if path is not None else DEFAULT_PATH
-    with open(p, encoding="utf-8") as fh:
-        try:
-            d = json.load(fh)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{p}:{e.lineno}: not JSON ({e.msg})") from None
-    return parse_verb_table(d, str(p))
+    doc = load_versioned(p, FORMAT.split("/")[0], 1)
+    return parse_verb_table(doc.data, str(p))
 
 
 @lru_cache(maxsize=1)

@@ -190,7 +190,16 @@ def test_an_overridden_table_changes_the_likelihood(tmp_path):
     with pytest.raises(ValueError, match=r"verbs\.wipe\.shapes\.moved: unknown level 'high'"):
         load_verb_table(p)
     p.write_text("{")
-    with pytest.raises(ValueError, match=r"verbs\.json:1: not JSON"):
+    with pytest.raises(ValueError, match=r"verbs\.json: not valid JSON"):
+        load_verb_table(p)
+    del d["relations"]["near"]
+    d["verbs"]["wipe"]["shapes"]["moved"] = "mid"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match=r"verbs\.json\.relations: missing field 'near'"):
+        load_verb_table(p)
+    d["format"] = "g2tr-verb-table/2"
+    p.write_text(json.dumps(d))
+    with pytest.raises(ValueError, match=r"version 2 is newer than this reader"):
         load_verb_table(p)
 
 
