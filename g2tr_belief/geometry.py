@@ -21,6 +21,7 @@ __all__ = [
     "box_iou",
     "box_iou_inclusive",
     "iou_matrix",
+    "mask_boxes",
     "overlap_fraction",
     "box_size",
 ]
@@ -113,3 +114,34 @@ def box_iou(a: BoxLike | None, b: BoxLike | None, *, inclusive: bool = False) ->
 def box_iou_inclusive(a: BoxLike | None, b: BoxLike | None) -> float:
     """:func:`box_iou` with the pixel-inclusive convention of the paper's scorer."""
     return box_iou(a, b, inclusive=True)
+
+
+def mask_boxes(masks: ArrayLike) -> FloatArray:
+    """The tight box of every mask, its pixels' outer edges: ``[x_min, y_min, x_max + 1, y_max + 1]``.
+
+    Parameters
+    ----------
+    masks : array_like of bool, shape (N, H, W)
+        One mask per object; pixel ``(row y, column x)`` covers ``[x, x + 1) x [y, y + 1)``.
+
+    Returns
+    -------
+    ndarray, shape (N, 4)
+        Boxes in px (supervision's ``mask_to_xyxy(..., "exclusive")``, as floats), so that a
+        one-pixel mask has a box of area 1; NaN rows for empty masks.
+    """
+    m = np.asarray(masks, dtype=bool)
+    if m.ndim != 3:
+        raise ValueError(f"masks: expected shape (N, H, W), got {m.shape}")
+    n, h, w = m.shape
+    out = np.full((n, 4), np.nan)
+    if n == 0 or h == 0 or w == 0:
+        return out
+    rows: NDArray[np.bool_] = np.asarray(m.any(axis=2))  # (N, H)
+    cols: NDArray[np.bool_] = np.asarray(m.any(axis=1))  # (N, W)
+    some = rows.any(axis=1)
+    out[some, 0] = cols[some].argmax(axis=1)
+    out[some, 1] = rows[some].argmax(axis=1)
+    out[some, 2] = w - cols[some, ::-1].argmax(axis=1)
+    out[some, 3] = h - rows[some, ::-1].argmax(axis=1)
+    return out
