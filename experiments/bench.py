@@ -6,10 +6,11 @@ The stream: ``objects`` boxes moving with constant velocity plus small random ac
 detections (boxes and scores); only the tracker's own update call is timed, the conversion of
 detections into a peer's input types is done beforehand.
 
-Quality is CLEAR-MOT style against the truth: per frame, a truth box is matched to a reported
-box at IoU >= 0.5 (keeping last frame's pairing when it still holds, then by maximum IoU), and
-we count recall (matched / truth boxes), precision, identity switches (a truth object matched
-to a different track id than the last time it was matched) and MOTA.
+Quality is the benchmark's own: HOTA, MOTA and IDF1 (with recall, precision, identity switches
+and the other CLEAR and Identity figures) computed by TrackEval against the truth boxes, a match
+at IoU >= 0.5 (``experiments.mot_metrics``). Our own CLEAR count (:func:`mot_quality`) follows
+TrackEval's rules; the tests check the two agree, and without TrackEval installed the bench falls
+back to it (no HOTA or IDF1 then, and ``quality["by"]`` says so).
 
 Usage::
 
@@ -31,11 +32,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 
-from g2tr_belief.tracking import MultiObjectTracker, TrackerParams, TrackStatus, iou_matrix
+from experiments.mot_metrics import MetricsUnavailable, clear_counts, standard_metrics
+from g2tr_belief.tracking import MultiObjectTracker, TrackerParams, TrackStatus
 
-__all__ = ["Stream", "make_stream", "mot_quality", "run_bench", "main"]
+__all__ = ["Stream", "make_stream", "mot_quality", "quality", "run_bench", "main"]
 
 FloatArray = NDArray[np.float64]
 
@@ -100,7 +101,8 @@ def make_stream(objects: int, frames: int, rng: np.random.Generator, p_detect: f
 
 def mot_quality(truth: FloatArray, reported: Sequence[tuple[NDArray[np.int64], FloatArray]],
                 iou_min: float = 0.5) -> dict[str, float]:
-    """CLEAR-MOT counts of reported tracks against truth.
+    """Our CLEAR-MOT counts of reported tracks against truth (TrackEval's rules; see
+    :func:`experiments.mot_metrics.clear_counts`).
 
     Parameters
     ----------
@@ -114,44 +116,26 @@ def mot_quality(truth: FloatArray, reported: Sequence[tuple[NDArray[np.int64], F
     Returns
     -------
     dict
-        ``recall``, ``precision``, ``id_switches``, ``mota``, ``gt`` (truth boxes), ``tp``, ``fp``.
+        ``recall``, ``precision``, ``id_switches``, ``mota``, ``gt`` (truth boxes), ``tp``, ``fp``,
+        ``fn``.
     """
-    T, N = truth.shape[:2]
-    last: dict[int, int] = {}
-    tp = fp = idsw = 0
-    for f in range(T):
-        ids, boxes = reported[f]
-        ids = np.asarray(ids, dtype=np.int64).reshape(-1)
-        boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-        iou = iou_matrix(truth[f], boxes)
-        pairs: dict[int, int] = {}
-        used = np.zeros(len(ids), dtype=bool)
-        id_col = {int(i): c for c, i in enumerate(ids.tolist())}
-        for g, h in last.items():  # keep a pairing that still holds
-            c = id_col.get(h)
-            if c is not None and iou[g, c] >= iou_min and not used[c]:
-                pairs[g] = c
-                used[c] = True
-        free_g = [g for g in range(N) if g not in pairs]
-        free_c = np.flatnonzero(~used)
-        if free_g and free_c.size:
-            sub = iou[np.ix_(np.asarray(free_g), free_c)]
-            r, c = linear_sum_assignment(-sub)
-            for rr, cc in zip(r.tolist(), c.tolist(), strict=True):
-                if sub[rr, cc] >= iou_min:
-                    pairs[free_g[rr]] = int(free_c[cc])
-        for g, c in pairs.items():
-            h = int(ids[c])
-            if g in last and last[g] != h:
-                idsw += 1
-            last[g] = h
-        tp += len(pairs)
-        fp += len(ids) - len(pairs)
-    gt = T * N
-    fn = gt - tp
-    return {"recall": tp / gt if gt else 1.0, "precision": tp / (tp + fp) if tp + fp else 1.0,
-            "id_switches": int(idsw), "mota": 1.0 - (fn + fp + idsw) / gt if gt else 1.0,
-            "gt": int(gt), "tp": int(tp), "fp": int(fp)}
+    return clear_counts(_truth_frames(truth), reported, iou_min=iou_min)
+
+
+def quality(truth: FloatArray, reported: Sequence[tuple[NDArray[np.int64], FloatArray]],
+            iou_min: float = 0.5) -> dict[str, Any]:
+    """HOTA, MOTA, IDF1 and the CLEAR counts by TrackEval
+    (:func:`experiments.mot_metrics.standard_metrics`); our own counts when TrackEval is not
+    installed (``by`` says which)."""
+    try:
+        return standard_metrics(_truth_frames(truth), reported, iou_min=iou_min)
+    except MetricsUnavailable as e:
+        return {**mot_quality(truth, reported, iou_min), "by": f"g2tr ({e})"}
+
+
+def _truth_frames(truth: FloatArray) -> list[tuple[NDArray[np.int64], FloatArray]]:
+    ids = np.arange(truth.shape[1], dtype=np.int64)
+    return [(ids, truth[f]) for f in range(truth.shape[0])]
 
 
 # --------------------------------------------------------------------------- the trackers
@@ -239,7 +223,7 @@ def _measure(run: Runner, stream: Stream, repeats: int) -> dict[str, Any]:
         p50.append(float(np.percentile(times, 50)) * 1e3)
         p99.append(float(np.percentile(times, 99)) * 1e3)
     _, _, reported = run(stream, True)
-    q = mot_quality(stream.truth, reported)
+    q = quality(stream.truth, reported)
     return {"fps": statistics.median(fps), "fps_cpu": statistics.median(fps_cpu),
             "p50_ms": statistics.median(p50), "p99_ms": statistics.median(p99),
             "fps_runs": fps, "quality": q}
@@ -336,13 +320,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if a.json:
         print(json.dumps(r))
     else:
-        q = r["quality"]
-        print(f"ours      {r['fps']:9.0f} fps  {r['fps_cpu']:6.0f} cpu-fps  p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  "
-              f"recall {q['recall']:.3f}  precision {q['precision']:.3f}  idsw {q['id_switches']}  mota {q['mota']:.3f}")
-        for name, pr in r["peers"].items():
+        rows = [("ours", r)] + list(r["peers"].items())
+        for name, pr in rows:
             q = pr["quality"]
-            print(f"{name:9s} {pr['fps']:9.0f} fps  {pr['fps_cpu']:6.0f} cpu-fps  p50 {pr['p50_ms']:.3f} ms  p99 {pr['p99_ms']:.3f} ms  "
-                  f"recall {q['recall']:.3f}  precision {q['precision']:.3f}  idsw {q['id_switches']}  mota {q['mota']:.3f}")
+            std = "" if "hota" not in q else \
+                f"HOTA {q['hota']:.3f}  IDF1 {q['idf1']:.3f}  "
+            print(f"{name:9s} {pr['fps']:9.0f} fps  {pr['fps_cpu']:6.0f} cpu-fps  "
+                  f"p50 {pr['p50_ms']:.3f} ms  p99 {pr['p99_ms']:.3f} ms  {std}MOTA {q['mota']:.3f}  "
+                  f"recall {q['recall']:.3f}  precision {q['precision']:.3f}  "
+                  f"idsw {q['id_switches']}")
+        print(f"quality by {r['quality']['by']}")
         print(f"peak {r['peak_mb']:.2f} MB (ours, tracemalloc)")
     return 0
 

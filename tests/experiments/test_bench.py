@@ -32,7 +32,7 @@ def test_mot_quality_counts_by_hand() -> None:
         (np.array([8, 9]), np.array([[0, 0, 10, 10], [100, 100, 110, 110]], dtype=float)),
     ]
     q = mot_quality(truth, rep)
-    assert q["gt"] == 6 and q["tp"] == 5 and q["fp"] == 1 and q["id_switches"] == 2
+    assert q["gt"] == 6 and q["tp"] == 5 and q["fp"] == 1 and q["fn"] == 1 and q["id_switches"] == 2
     assert q["recall"] == pytest.approx(5 / 6)
     assert q["precision"] == pytest.approx(5 / 6)
     assert q["mota"] == pytest.approx(1 - (1 + 1 + 2) / 6)
@@ -47,8 +47,12 @@ def test_run_bench_shape_and_quality() -> None:
     for pr in r["peers"].values():
         assert pr["fps"] > 0 and 0 <= pr["quality"]["recall"] <= 1
     q = r["quality"]
+    assert q["by"] == "trackeval 1.3.0"
     # Committed baseline on this seeded stream: near-complete coverage, no identity switch.
     assert q["recall"] >= 0.98 and q["precision"] >= 0.98 and q["id_switches"] <= 1
+    assert q["hota"] >= 0.9 and q["idf1"] >= 0.98 and q["mota"] >= 0.97
+    for pr in r["peers"].values():
+        assert {"hota", "mota", "idf1"} <= set(pr["quality"])
     json.dumps(r)
 
 
