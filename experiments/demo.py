@@ -5,7 +5,7 @@ simulated models (the G2TR pipeline's calls with the noise of their cards; the o
 simulated source fails, and the printed answer says so), grounds each query with the belief,
 scores the answer against the scene's truth (IoU >= 0.7 with the answer box, pixel-inclusive, as
 the paper scores), prints a readable answer, and writes ``DIR/run.json``, ``DIR/overlay.mp4``
-(with ``DIR/overlay.webm`` for the browser) and ``DIR/report.html``.
+(H.264: browsers and players open it) and ``DIR/report.html``.
 """
 
 from __future__ import annotations
@@ -23,9 +23,10 @@ import models
 import scenes
 from experiments.report_cli import build_run_report, save_run
 from g2tr_belief.belief import Belief
-from g2tr_belief.observations import read_log
 from g2tr_belief.geometry import box_iou_inclusive
+from g2tr_belief.observations import read_log
 from g2tr_belief.viz.progress import progress
+from g2tr_belief.viz.video import video_codec
 from models.truth import load_truth
 
 __all__ = ["run_demo", "box_iou_inclusive", "RIGHT_IOU"]
@@ -120,8 +121,12 @@ def run_demo(out_dir: Path, *, seed: int = 0, quiet: bool = False, overlay: bool
                  "video_evidence": True, "queries": queries})
     report = build_run_report(d, overlay=overlay, quiet=quiet)
     right = sum(1 for q in queries if q["truth"]["correct"])
-    print(f"\n{right}/{len(queries)} right. Wrote {d / 'overlay.mp4'} (and overlay.webm for "
-          f"browsers) and {report} in {time.perf_counter() - t0:.1f} s.", file=w)
+    mp4 = d / "overlay.mp4"
+    codec = video_codec(mp4) if overlay and mp4.is_file() else None
+    wrote = "" if codec is None else f"{mp4} ({'H.264' if codec == 'h264' else codec}" + (
+        "" if codec == "h264" else "; pip install av for a video browsers play") + ") and "
+    print(f"\n{right}/{len(queries)} right. Wrote {wrote}{report} in "
+          f"{time.perf_counter() - t0:.1f} s.", file=w)
     return 0
 
 

@@ -11,7 +11,7 @@ A **run folder** holds ``run.json`` (format ``g2tr-run/1``)::
 
 with paths relative to the folder; ``video_evidence`` says the belief read appearance from the
 video when it grounded the queries (the replay does the same). :func:`build_run_report` replays every query's log through the
-belief and writes ``overlay.mp4`` (mp4v), ``overlay.webm`` (VP8, what the page plays), one
+belief and writes ``overlay.mp4`` (H.264, which the page plays and players open), one
 ``report.html`` with the plots embedded, and optionally ``overlay.rrd`` (Rerun).
 
 An **experiment folder** holds run folders (any depth); :func:`build_index` writes each run's
@@ -38,6 +38,7 @@ from g2tr_belief.viz.plots import plot_containment, plot_event_time, plot_identi
 from g2tr_belief.viz.progress import progress
 from g2tr_belief.viz.report import RunSection, index_page, run_page, write_page
 from g2tr_belief.viz.timeline import Timeline, replay
+from g2tr_belief.viz.video import video_codec
 
 __all__ = ["RUN_FORMAT", "RunError", "load_run", "save_run", "build_run_report", "build_index",
            "report_main", "find_runs"]
@@ -145,7 +146,7 @@ def build_run_report(run_dir: str | os.PathLike[str], *, overlay: bool = True,
     Parameters
     ----------
     run_dir : the run folder.
-    overlay : write ``overlay.mp4`` and ``overlay.webm`` (otherwise an existing pair is linked).
+    overlay : write ``overlay.mp4`` (otherwise an existing one is linked).
     rerun : also write this ``.rrd`` (needs ``rerun-sdk``) for the first query.
     quiet : no progress bars.
     checkpoints : prefix posteriors for the identity-over-time plot.
@@ -172,10 +173,10 @@ def build_run_report(run_dir: str | os.PathLike[str], *, overlay: bool = True,
         timelines.append(tl)
         explains.append(q.get("explain") or
                         Belief.from_log(log, video_path=vp).explain(q["instruction"]))
-    mp4, webm = d / "overlay.mp4", d / "overlay.webm"
+    mp4 = d / "overlay.mp4"
     if overlay:
         with progress("overlay", quiet) as cb:
-            write_overlay(mp4, timelines, video, webm=webm, progress=cb)
+            write_overlay(mp4, timelines, video, progress=cb)
     if rerun is not None:
         from g2tr_belief.viz.rerun_sink import write_rrd
 
@@ -199,11 +200,10 @@ def build_run_report(run_dir: str | os.PathLike[str], *, overlay: bool = True,
         sections.append(RunSection(instruction=q["instruction"], answer=q["answer"], explain=ex,
                                    plots=plots, verdict=verdict, correct=ok, meta=meta))
     meta = {k: run[k] for k in ("models", "method", "seed", "scene") if k in run}
-    have_video = webm.is_file() and mp4.is_file()
+    codec = video_codec(mp4) if mp4.is_file() else None
     page = run_page(f"g2tr run: {run['name']}", sections,
-                    video="overlay.webm" if have_video else None,
-                    video_mp4="overlay.mp4" if have_video else None, meta=meta,
-                    index_link=index_link)
+                    video="overlay.mp4" if codec is not None else None,
+                    playable=codec == "h264", meta=meta, index_link=index_link)
     return write_page(d / "report.html", page)
 
 

@@ -13,8 +13,8 @@ Each output frame is the video frame (or a grey canvas when there is no video) w
   as a tick, and a cursor at the current frame;
 * at the end, the answer's (MAP) box highlighted, held for ``hold_s`` seconds.
 
-Videos are written with OpenCV, fourcc ``mp4v`` (``.mp4``), and optionally VP8 (``.webm``), the
-one codec OpenCV writes here that a browser plays.
+Videos are written as H.264 MP4 through PyAV (:class:`~g2tr_belief.viz.video.Mp4Writer`): one
+file that browsers and players both open; OpenCV's ``mp4v`` when PyAV is not installed.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from ..containment import GONE, IN_PLACE
 from ..history import TrackView
 from ..likelihoods import Cards
 from .timeline import FrameState, Timeline, event_prob
+from .video import Codec, Mp4Writer, OverlayError
 
 __all__ = ["OverlayStyle", "OverlayRenderer", "write_overlay", "track_color", "object_color",
            "track_name", "OverlayError"]
@@ -52,10 +53,6 @@ COLOR_WORDS: dict[str, tuple[int, int, int]] = {
     "grey": (150, 150, 150), "brown": (40, 80, 140), "cyan": (220, 220, 0),
 }
 ANSWER_BGR = (40, 255, 40)
-
-
-class OverlayError(OSError):
-    """A video that cannot be read or written: which file and why."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -414,27 +411,34 @@ class OverlayRenderer:
 
 @dataclass(frozen=True, slots=True)
 class OverlayResult:
-    """What :func:`write_overlay` wrote: the files, the frame count and (width, height) px."""
+    """What :func:`write_overlay` wrote: the file, the frame count, (width, height) px and the
+    codec (``"h264"``, or ``"mp4v"`` without PyAV)."""
 
     paths: tuple[Path, ...]
     n_frames: int
     size: tuple[int, int]
+    codec: str = "h264"
+
+    @property
+    def path(self) -> Path:
+        return self.paths[0]
 
 
 def write_overlay(path: str | os.PathLike[str], timelines: Sequence[Timeline],
                   video_path: str | os.PathLike[str] | None = None, *,
-                  webm: str | os.PathLike[str] | None = None, style: OverlayStyle | None = None,
-                  cards: Cards | None = None,
-                  progress: Callable[[int, int], None] | None = None) -> OverlayResult:
+                  style: OverlayStyle | None = None, cards: Cards | None = None,
+                  progress: Callable[[int, int], None] | None = None,
+                  codec: Codec = "auto") -> OverlayResult:
     """Write the overlay of one or several queries on the same video, one after the other.
 
     Parameters
     ----------
-    path : the ``.mp4`` to write (fourcc ``mp4v``).
+    path : the ``.mp4`` to write.
     timelines : one per query; with several, each starts with a title card.
     video_path : the video the logs are about (a grey canvas when ``None``).
-    webm : also write this VP8 ``.webm`` (what a browser plays).
     progress : called as ``progress(done, total)`` per frame written.
+    codec : ``"auto"`` (H.264 through PyAV when installed, else OpenCV's ``mp4v``), ``"h264"``
+        or ``"mp4v"``; see :class:`~g2tr_belief.viz.video.Mp4Writer`.
 
     Raises
     ------
@@ -452,21 +456,11 @@ def write_overlay(path: str | os.PathLike[str], timelines: Sequence[Timeline],
     renderers = [OverlayRenderer(t, st, cards, label=f"Q{i + 1}" if len(timelines) > 1 else "")
                  for i, t in enumerate(timelines)]
     W, H = renderers[0].size
-    outs = [(Path(path), "mp4v")] + ([] if webm is None else [(Path(webm), "VP80")])
-    writers: list[cv2.VideoWriter] = []
-    for p, cc in outs:
-        p.parent.mkdir(parents=True, exist_ok=True)
-        w = cv2.VideoWriter(str(p), cv2.VideoWriter.fourcc(*cc), float(first.fps), (W, H))
-        if not w.isOpened():
-            for x in writers:
-                x.release()
-            raise OverlayError(f"{p}: cannot open a {cc} video writer")
-        writers.append(w)
     hold = max(1, int(round(st.hold_s * first.fps)))
     card = int(round(st.title_s * first.fps)) if len(timelines) > 1 else 0
     total = sum(t.n_frames + hold + card for t in timelines)
     done = 0
-    try:
+    with Mp4Writer(path, float(first.fps), (W, H), codec=codec) as w:
         for i, r in enumerate(renderers):
             frames: Iterator[U8] = r.frames(video_path)
             if card:
@@ -474,15 +468,11 @@ def write_overlay(path: str | os.PathLike[str], timelines: Sequence[Timeline],
                                    f"{r.tl.query.instruction!r}")
                 frames = _chain([img] * card, frames)
             for img in frames:
-                for w in writers:
-                    w.write(img)
+                w.write(img)
                 done += 1
                 if progress is not None:
                     progress(done, total)
-    finally:
-        for w in writers:
-            w.release()
-    return OverlayResult(paths=tuple(p for p, _ in outs), n_frames=done, size=(W, H))
+    return OverlayResult(paths=(Path(path),), n_frames=done, size=(W, H), codec=w.codec)
 
 
 def _chain(first: Sequence[U8], rest: Iterator[U8]) -> Iterator[U8]:

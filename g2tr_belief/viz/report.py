@@ -123,7 +123,7 @@ def _answer_line(a: Mapping[str, object]) -> str:
 
 
 def run_page(title: str, sections: Sequence[RunSection], *, video: str | None = None,
-             video_mp4: str | None = None, video_data: bytes | None = None,
+             video_data: bytes | None = None, playable: bool = True,
              meta: Mapping[str, object] | None = None, index_link: str | None = None) -> str:
     """The HTML of one run.
 
@@ -131,9 +131,10 @@ def run_page(title: str, sections: Sequence[RunSection], *, video: str | None = 
     ----------
     title : page title.
     sections : one per query.
-    video : relative URL of the browser-playable overlay (``overlay.webm``).
-    video_mp4 : relative URL of the ``mp4v`` overlay, offered as a download link.
-    video_data : the webm bytes, embedded as a data URI instead of ``video`` when given.
+    video : relative URL of the overlay (``overlay.mp4``), played in the page and linked.
+    video_data : the mp4 bytes, embedded as a data URI instead of ``video`` when given.
+    playable : the video is H.264 (a browser plays it); otherwise (OpenCV's ``mp4v``, written
+        without PyAV) the page only links it, for players outside the browser.
     meta : key/value rows about the whole run (scene, models, command).
     index_link : relative URL of the experiment's index page, for a back link.
     """
@@ -148,17 +149,18 @@ def run_page(title: str, sections: Sequence[RunSection], *, video: str | None = 
             + "</table>")
     src = None
     if video_data is not None:
-        src = "data:video/webm;base64," + base64.b64encode(video_data).decode("ascii")
+        src = "data:video/mp4;base64," + base64.b64encode(video_data).decode("ascii")
     elif video is not None:
         src = video
-    if src is not None or video_mp4 is not None:
+    if src is not None:
         out.append("<h2>Overlay</h2>")
-        if src is not None:
+        if playable:
             out.append(f"<video id='overlay' controls muted preload='auto'>"
-                       f"<source src='{_e(src)}' type='video/webm'></video>")
-        if video_mp4 is not None:
-            out.append(f"<p><a href='{_e(video_mp4)}'>overlay.mp4</a> (mp4v, for players "
-                       "outside the browser)</p>")
+                       f"<source src='{_e(src)}' type='video/mp4'></video>")
+        if video is not None and video_data is None:
+            note = "H.264" if playable else \
+                "mp4v: install PyAV (pip install av) for a file browsers play"
+            out.append(f"<p><a href='{_e(video)}'>{_e(Path(video).name)}</a> ({note})</p>")
     for i, s in enumerate(sections):
         out.append(f"<section class='query' id='q{i}'><h2>Query {i + 1}: "
                    f"{_e(repr(s.instruction))}</h2>")

@@ -19,12 +19,12 @@ def write_sinks(log: ObservationLog, query: Query | str, *,
                 overlay: str | os.PathLike[str] | None = None,
                 rerun: str | os.PathLike[str] | None = None,
                 video_path: str | os.PathLike[str] | None = None, cards: Cards | None = None,
-                quiet: bool = False, webm: bool = False) -> list[Path]:
+                quiet: bool = False) -> list[Path]:
     """Replay ``log`` for ``query`` and write the overlay video and/or the Rerun recording.
 
     Parameters
     ----------
-    overlay : the ``.mp4`` (mp4v) to write; with ``webm`` also ``<same name>.webm`` (VP8).
+    overlay : the ``.mp4`` to write (H.264 through PyAV; OpenCV's mp4v without it).
     rerun : the ``.rrd`` to write (needs ``rerun-sdk``; raises ``RerunUnavailable`` without it).
     video_path : the video the log is about; a grey canvas when ``None``.
     quiet : no progress bars (they are off anyway when stdout is not a terminal).
@@ -41,8 +41,7 @@ def write_sinks(log: ObservationLog, query: Query | str, *,
     if overlay is not None:
         mp4 = Path(overlay)
         with progress("overlay", quiet) as cb:
-            res = write_overlay(mp4, [tl], video_path, cards=cards, progress=cb,
-                                webm=mp4.with_suffix(".webm") if webm else None)
+            res = write_overlay(mp4, [tl], video_path, cards=cards, progress=cb)
         out.extend(res.paths)
     if rerun is not None:
         from .rerun_sink import write_rrd

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import cv2
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from g2tr_belief.viz.overlay import (
     track_color,
     write_overlay,
 )
+from g2tr_belief.viz.video import Mp4Writer, h264_available, video_codec
 
 from .conftest import LAST_BALL, H, N, W
 
@@ -72,26 +75,56 @@ def test_answer_highlighted_on_final_frame(tiny_timeline) -> None:  # type: igno
     assert tuple(int(v) for v in plain[mid_y, x1]) != (40, 255, 40)
 
 
-def test_write_overlay_mp4_and_webm(tiny, tiny_timeline, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def _read_all(p) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
+    cap = cv2.VideoCapture(str(p))
+    assert cap.isOpened(), p
+    out = []
+    while True:
+        ok, img = cap.read()
+        if not ok:
+            break
+        out.append(img)
+    cap.release()
+    return out
+
+
+@pytest.mark.parametrize("codec", ["h264", "mp4v"])
+def test_write_overlay_h264_and_mp4v(tiny, tiny_timeline, tmp_path, codec) -> None:  # type: ignore[no-untyped-def]
     _, _, video = tiny
     calls: list[tuple[int, int]] = []
-    res = write_overlay(tmp_path / "o.mp4", [tiny_timeline], video, webm=tmp_path / "o.webm",
+    res = write_overlay(tmp_path / "o.mp4", [tiny_timeline], video, codec=codec,
                         progress=lambda d, t: calls.append((d, t)))
     hold = int(round(OverlayStyle().hold_s * 10))
-    assert res.n_frames == N + hold
+    assert res.n_frames == N + hold and res.codec == codec and res.paths == (tmp_path / "o.mp4",)
     assert calls[-1] == (N + hold, N + hold)
-    for p in res.paths:
-        cap = cv2.VideoCapture(str(p))
-        assert cap.isOpened(), p
-        n = 0
-        while True:
-            ok, img = cap.read()
-            if not ok:
-                break
-            assert img.shape[:2] == (res.size[1], res.size[0])
-            n += 1
-        cap.release()
-        assert n == N + hold, p
+    assert video_codec(res.path) == codec
+    frames = _read_all(res.path)
+    assert len(frames) == N + hold
+    assert all(img.shape[:2] == (res.size[1], res.size[0]) for img in frames)
+    # what was drawn is what plays: the final frame (answer highlighted) within coding noise
+    want = OverlayRenderer(tiny_timeline).frame(N - 1, _read_all(video)[-1], final=True)
+    assert float(np.abs(frames[-1].astype(float) - want).mean()) < 4.0
+
+
+def test_h264_pads_odd_sizes_and_needs_pyav(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    img = np.zeros((31, 45, 3), dtype=np.uint8)
+    img[10:20, 10:30] = (0, 0, 255)
+    with Mp4Writer(tmp_path / "odd.mp4", 10, (45, 31), codec="h264") as w:
+        for _ in range(5):
+            w.write(img)
+    got = _read_all(tmp_path / "odd.mp4")
+    assert len(got) == 5 and got[0].shape == (32, 46, 3)  # one black row and column added
+    assert got[0][15, 20, 2] > 200 and got[0][31, 45].max() < 30
+    with pytest.raises(ValueError, match="frame 10x10 px"):
+        Mp4Writer(tmp_path / "x.mp4", 10, (45, 31), codec="mp4v").write(np.zeros((10, 10, 3),
+                                                                                np.uint8))
+    monkeypatch.setitem(sys.modules, "av", None)
+    assert not h264_available()
+    with pytest.raises(OverlayError, match=r"H.264 needs PyAV"):
+        Mp4Writer(tmp_path / "y.mp4", 10, (46, 32), codec="h264")
+    with Mp4Writer(tmp_path / "z.mp4", 10, (46, 32)) as w:  # auto: OpenCV's mp4v
+        w.write(np.zeros((32, 46, 3), np.uint8))
+    assert w.codec == "mp4v" and video_codec(tmp_path / "z.mp4") == "mp4v"
 
 
 def test_two_queries_chain_with_title_cards(tiny_timeline, tmp_path) -> None:  # type: ignore[no-untyped-def]

@@ -17,21 +17,27 @@ def test_run_page_embeds_plots_and_escapes_text() -> None:
                                              "carrier": "t2"}], "event_seconds": None},
                      explain="Answer: t1 <script>alert(1)</script>",
                      plots={"event": PNG, "identity": PNG}, verdict="right", correct=True)
-    page = run_page("run", [sec], video="overlay.webm", video_mp4="overlay.mp4")
+    page = run_page("run", [sec], video="overlay.mp4")
     assert "<script>alert(1)</script>" not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
     assert "give &lt;b&gt;me&lt;/b&gt;" in page
     uris = re.findall(r"src='data:image/png;base64,([A-Za-z0-9+/=]+)'", page)
     assert [base64.b64decode(u) for u in uris] == [PNG, PNG]
-    assert "<source src='overlay.webm' type='video/webm'>" in page
-    assert "href='overlay.mp4'" in page
+    assert "<source src='overlay.mp4' type='video/mp4'>" in page
+    assert "<a href='overlay.mp4'>overlay.mp4</a> (H.264)" in page
     assert "p = <b>0.81</b>" in page and "hidden in t2" in page
     assert png_data_uri(PNG) == "data:image/png;base64," + base64.b64encode(PNG).decode()
 
 
 def test_video_data_uri_when_given_bytes() -> None:
-    page = run_page("r", [], video="x.webm", video_data=b"\x1aE\xdf\xa3")
-    assert "data:video/webm;base64,GkXfow==" in page and "x.webm" not in page
+    page = run_page("r", [], video="x.mp4", video_data=b"\x1aE\xdf\xa3")
+    assert "data:video/mp4;base64,GkXfow==" in page and "x.mp4" not in page
+
+
+def test_mp4v_video_is_linked_not_played() -> None:
+    page = run_page("r", [], video="overlay.mp4", playable=False)
+    assert "<video" not in page
+    assert "<a href='overlay.mp4'>overlay.mp4</a> (mp4v: install PyAV" in page
 
 
 def test_index_lists_failures_first_with_links() -> None:

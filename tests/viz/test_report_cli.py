@@ -58,10 +58,10 @@ def test_load_run_names_file_path_and_field(tmp_path) -> None:  # type: ignore[n
 def test_run_report_without_video(tiny, tmp_path) -> None:  # type: ignore[no-untyped-def]
     d = make_run(tmp_path / "r1", tiny, correct=True)
     page = build_run_report(d, overlay=True, quiet=True).read_text()
-    assert (d / "overlay.mp4").stat().st_size > 0 and (d / "overlay.webm").stat().st_size > 0
+    assert (d / "overlay.mp4").stat().st_size > 0 and not (d / "overlay.webm").exists()
     # final frame, event time, identity, containment at the last frame (no event: one graph)
     assert len(re.findall(r"<img class='plot'", page)) == 4
-    assert "<source src='overlay.webm'" in page
+    assert "<source src='overlay.mp4' type='video/mp4'>" in page
     assert "Scored: right: IoU 0.90" in page
     assert "Containment: t0 unseen since frame 14" in page
 
