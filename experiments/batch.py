@@ -300,7 +300,7 @@ def stream_log(log_path: str | os.PathLike[str], instruction: str,
         b = Belief.load(ckpt)
         if b.video != log.video:
             raise BatchError(f"{ckpt}: the checkpoint is of another video than {log_path}")
-        resumed = b._cursor  # noqa: SLF001 - the frame the checkpoint was stepped to
+        resumed = b.cursor  # the frame the checkpoint was stepped to
     else:
         b = Belief(log.video)
         b.feed(r for r in log.records if not isinstance(r, Detections))

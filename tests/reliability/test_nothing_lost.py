@@ -45,7 +45,7 @@ def test_a_save_that_fails_mid_way_leaves_the_old_checkpoint(tmp_path: Path,
     monkeypatch.undo()
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["belief.json"]  # no temporary file left
-    assert Belief.load(path)._cursor == 20
+    assert Belief.load(path).cursor == 20
 
 
 def test_checkpoints_are_plain_json_and_damage_is_named(tmp_path: Path) -> None:
