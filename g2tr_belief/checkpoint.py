@@ -8,8 +8,9 @@ numpy arrays and ``Any`` (arrays tagged with their dtype and shape so they come 
 non-finite floats included). ``Annotated[T, Codec(...)]`` gives one field its own encoding.
 
 :func:`document` puts a ``"format": "name/N"`` tag beside the fields, :func:`write` writes the
-file atomically, and :func:`read` checks the tag and names the file, and the field, of anything
-that cannot be read. Nothing in
+file atomically, and :func:`read` checks the tag (with :mod:`g2tr_belief.versioned`, as every
+versioned file of the project) and names the file, and the field, of anything that cannot be
+read. Nothing in
 a checkpoint is executed (no pickle).
 """
 
@@ -28,9 +29,10 @@ import numpy as np
 
 from .atomic import atomic_write_text
 from .observations import LogError, record_from_dict
+from .versioned import load_versioned, parse_format
 
-__all__ = ["BOXES", "RECORD", "CheckpointError", "Codec", "check_format", "decode", "document",
-           "encode", "read", "record_codec", "write"]
+__all__ = ["BOXES", "RECORD", "CheckpointError", "Codec", "decode", "document", "encode", "read",
+           "record_codec", "write"]
 
 T = TypeVar("T")
 
@@ -227,21 +229,10 @@ def write(path: str | os.PathLike[str], doc: Mapping[str, Any]) -> None:
     atomic_write_text(path, json.dumps(doc, allow_nan=True))
 
 
-def check_format(d: Any, fmt: str) -> None:
-    """Raise :class:`CheckpointError` unless ``d`` is an object tagged ``"format": fmt``
-    (``"name/N"``); a newer version of the same name is named as such."""
-    got = d.get("format") if isinstance(d, dict) else None
-    name, _, version = got.partition("/") if isinstance(got, str) else ("", "", "")
-    want_name, _, want_version = fmt.partition("/")
-    if name == want_name and version.isdigit() and int(version) > int(want_version):
-        raise CheckpointError(f"field 'format': version {version} is newer than this reader "
-                              f"({fmt})")
-    if got != fmt:
-        raise CheckpointError(f"not a {fmt} checkpoint")
-
-
 def read(path: str | os.PathLike[str], fmt: str, build: Callable[[dict[str, Any]], T]) -> T:
-    """``build`` applied to the checkpoint object :func:`write` put in ``path``.
+    """``build`` applied to the checkpoint object :func:`write` put in ``path``, once its
+    ``"format"`` is checked to be ``fmt`` (``"name/N"``) or an older version of it
+    (:func:`~g2tr_belief.versioned.load_versioned`).
 
     Raises
     ------
@@ -249,14 +240,13 @@ def read(path: str | os.PathLike[str], fmt: str, build: Callable[[dict[str, Any]
         The file is missing, not JSON, of another or newer format, or misses or damages a
         field; the message starts with the file's name.
     """
+    parsed = parse_format(fmt)
+    if parsed is None:
+        raise ValueError(f"read: format {fmt!r} is not 'name/N'")
     p = Path(path)
+    doc = load_versioned(p, parsed[0], parsed[1], error=_error, what="a checkpoint")
     try:
-        d = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as e:
-        raise CheckpointError(f"{p}: cannot read checkpoint: {e}") from None
-    try:
-        check_format(d, fmt)
-        return build(d)
+        return build(dict(doc.data))
     except CheckpointError as e:
         raise CheckpointError(f"{p}: {e}") from None
     except KeyError as e:
@@ -264,3 +254,9 @@ def read(path: str | os.PathLike[str], fmt: str, build: Callable[[dict[str, Any]
     except (TypeError, ValueError, AttributeError, IndexError) as e:
         msg = str(e).replace(chr(10), " ")
         raise CheckpointError(f"{p}: damaged checkpoint: {type(e).__name__}: {msg}") from None
+
+
+def _error(reason: str, file: str | None, where: str | None) -> CheckpointError:
+    if where is None:  # the file itself
+        return CheckpointError(f"{file}: cannot read checkpoint: {reason}")
+    return CheckpointError(f"{file}: field {where!r}: {reason}")
