@@ -83,7 +83,14 @@ def test_a_checkpoint_of_the_belief_before_the_facade_resumes_to_the_same_answer
     old = json.loads(path.read_text())
     b = Belief.load(path)
     assert b.cursor == 20
-    assert json.dumps(b.state(), sort_keys=True) == json.dumps(old, sort_keys=True)
+    new = json.loads(json.dumps(b.state(), allow_nan=True))
+    assert set(new) == set(old)
+    for k in old:
+        if k == "params":  # parameters added since keep their defaults
+            for name, v in old[k].items():
+                assert new[k][name] == v or new[k][name].items() >= v.items(), name
+        else:
+            assert new[k] == old[k], k
     b.feed(r for r in log.records if isinstance(r, Detections) and r.frame > 20)
     ref = Belief.from_log(log)
     assert b.posterior("Give me the ball").to_dict() == ref.posterior("Give me the ball").to_dict()
