@@ -156,4 +156,4 @@ def test_bytetrack_streamed_into_a_belief_equals_its_log(rng, tmp_path) -> None:
     assert float(out.confidence[cup]) == pytest.approx(a.p, abs=1e-12)
     assert out.data["class_name"][cup] == "cup"
     ids = {tv.id for tv in stream.track_views()}
-    assert set(out.tracker_id.tolist()) <= ids
+    assert out.tracker_id is not None and set(out.tracker_id.tolist()) <= ids
