@@ -157,3 +157,22 @@ def test_bytetrack_streamed_into_a_belief_equals_its_log(rng, tmp_path) -> None:
     assert out.data["class_name"][cup] == "cup"
     ids = {tv.id for tv in stream.track_views()}
     assert out.tracker_id is not None and set(out.tracker_id.tolist()) <= ids
+
+
+def test_our_tracks_feed_supervisions_annotators(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from viz.conftest import write_tiny
+
+    log_path, _ = write_tiny(tmp_path)
+    b = Belief.from_log(read_log(log_path))
+    post = b.posterior("Give me the ball")
+    d = to_supervision(b, 10, posterior=post)
+    # frame 10: the ball (still seen, exact detector box) and the cup on its way over it
+    assert d.data["class_name"].tolist() == ["ball", "cup"]
+    np.testing.assert_array_equal(d.xyxy[0], [70, 150, 90, 170])
+    assert d.confidence is not None and d.confidence[0] == pytest.approx(post.target_p[
+        int(d.tracker_id[0])])  # away from the answer frame: p(target)
+    img = np.zeros((H, W, 3), dtype=np.uint8)
+    out = sv.BoxAnnotator().annotate(img.copy(), d)
+    out = sv.LabelAnnotator().annotate(out, d, labels=[
+        f"t{k} {c:.2f}" for k, c in zip(d.tracker_id, d.confidence, strict=True)])
+    assert out[150, 70:90].any() and not img.any()  # drawn on the copy, at the ball's box

@@ -85,3 +85,27 @@ def test_bench_quality_without_trackeval(monkeypatch) -> None:  # type: ignore[n
     fall = quality(stream.truth, reported)
     assert fall["by"].startswith("g2tr (HOTA/MOTA/IDF1 need TrackEval") and "hota" not in fall
     assert fall["mota"] == pytest.approx(full["mota"], abs=1e-3)
+
+
+def test_belief_tracks_out_are_scored_by_trackeval(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The tiny story's noise-free detections: the belief's tracks written as a MOTChallenge
+    results file and scored by TrackEval against the story's gt.txt find every box, no switch."""
+    from viz.conftest import N, frames, write_tiny
+
+    from g2tr_belief import Belief, read_log
+    from g2tr_belief.adapters import read_mot, tracks_to_mot, write_mot
+
+    log_path, _ = write_tiny(tmp_path)
+    b = Belief.from_log(read_log(log_path))
+    b.advance()
+    fr = frames()
+    rows = [(f, 1 if name == "cup" else 2, bx) for f in range(N) for name, bx in fr[f]]
+    gt = MotTable.from_rows([r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows])
+    write_mot(tmp_path / "gt.txt", gt, kind="gt")
+    write_mot(tmp_path / "res.txt", tracks_to_mot(b))
+    m = standard_metrics(read_mot(tmp_path / "gt.txt"), read_mot(tmp_path / "res.txt"),
+                         n_frames=N)
+    assert (m["gt"], m["tp"], m["fp"], m["fn"], m["id_switches"]) == (55, 55, 0, 0, 0)
+    assert m["mota"] == 1.0 and m["idf1"] == 1.0
+    # HOTA is below 1: the tracks' boxes are the Kalman estimates, which trail the moving cup
+    assert 0.9 < m["hota"] < 1.0 and m["motp"] < 1.0
