@@ -1,13 +1,11 @@
-"""Multi-object tracking: batched Kalman functions, gated association and the tracker."""
+"""Multi-object tracking: the box Kalman filter, gated association and the tracker."""
 
-from g2tr_belief.tracking.association import associate, iou_matrix, mahalanobis_sq, nll_cost
+from g2tr_belief.tracking.association import associate, iou_matrix, mahalanobis_sq
 from g2tr_belief.tracking.kalman import (
     CVModel,
     box_to_z,
     cv_model,
-    measurement_cov,
     predict,
-    rts_smooth,
     update,
     z_to_box,
 )
@@ -35,10 +33,7 @@ __all__ = [
     "cv_model",
     "iou_matrix",
     "mahalanobis_sq",
-    "measurement_cov",
-    "nll_cost",
     "predict",
-    "rts_smooth",
     "update",
     "z_to_box",
 ]

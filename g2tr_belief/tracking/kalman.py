@@ -1,10 +1,17 @@
-"""Linear-Gaussian (Kalman) filtering and smoothing as pure, batched functions.
+"""The box Kalman filter: batched constant-velocity predict and Joseph-form update.
 
-Every function takes means ``x`` of shape ``(..., n)`` and covariances ``P`` of shape
-``(..., n, n)`` in float64 and broadcasts over the leading (batch) dimensions, so one call
-predicts or updates every track of a frame at once. Model matrices ``F``, ``Q``, ``H``, ``R`` may
-be shared ``(n, n)`` or per batch element ``(..., n, n)``. Nothing is mutated; new arrays are
-returned.
+Every function works on a batch of ``N`` tracks at once: means ``x`` of shape ``(N, 8)`` and
+covariances ``P`` of shape ``(N, 8, 8)`` in float64, over the box state
+``[cx, cy, w, h, vcx, vcy, vw, vh]`` (px, px/frame), measured as ``z = H x = [cx, cy, w, h]``
+(``H = [I 0]``) with a diagonal measurement noise ``R = diag(r)``, ``r`` of shape ``(N, 4)``.
+
+Two layers, the same algebra:
+
+- :func:`predict_inplace`, :func:`innovation_cov` and :func:`update_inplace` are the kernels the
+  tracker runs, in place on its track arrays (no per-track Python loop, no copies of the state);
+- :func:`predict` and :func:`update` are pure wrappers (copy, run the kernels, return), as
+  filterpy's free functions sit beside its class. The tests compare them with hand-worked
+  formulas and with filterpy, and the tracker's state with them bit for bit.
 
 Why our own functions and not filterpy
 --------------------------------------
@@ -17,7 +24,7 @@ implementation (same inputs, agreement to 1e-10).
 
 Covariance update
 -----------------
-:func:`update` uses the Joseph form ``P+ = (I - K H) P (I - K H)^T + K R K^T`` and then
+:func:`update_inplace` uses the Joseph form ``P+ = (I - K H) P (I - K H)^T + K R K^T`` and then
 symmetrises ``P+ = (P+ + P+^T) / 2``. The short form ``(I - K H) P`` loses symmetry and positive
 definiteness through rounding over long streams (an hour at 10 fps is 36,000 updates); the
 Joseph form is a sum of two positive semi-definite terms, so it stays SPD to rounding.
@@ -42,22 +49,28 @@ height for objects lying flat on a table.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "predict",
-    "update",
-    "cv_model",
-    "measurement_cov",
-    "box_to_z",
-    "z_to_box",
-    "rts_smooth",
     "CVModel",
-    "STATE_DIM",
     "MEAS_DIM",
+    "STATE_DIM",
+    "box_to_z",
+    "cv_model",
+    "cv_transition",
+    "damp_velocity_inplace",
+    "det",
+    "innovation_cov",
+    "inv",
+    "predict",
+    "predict_inplace",
+    "update",
+    "update_inplace",
+    "z_to_box",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -69,92 +82,205 @@ MEAS_DIM = 4
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
+try:  # The batched LAPACK gufuncs without numpy.linalg's per-call wrapper (2-3x cheaper on 4x4);
+    # the numbers are the same gufunc's (numpy.linalg.inv/det call it).
+    from numpy.linalg import _umath_linalg as _ul
 
-def _mT(a: FloatArray) -> FloatArray:
-    """Transpose of the last two axes."""
-    return np.swapaxes(a, -1, -2)
+    def inv(a: FloatArray) -> FloatArray:
+        """Inverses of a stack of square matrices ``a`` (..., m, m) (``numpy.linalg.inv``)."""
+        return _ul.inv(a, signature="d->d")  # type: ignore[no-any-return]
+
+    def det(a: FloatArray) -> FloatArray:
+        """Determinants of a stack of square matrices ``a`` (..., m, m) (``numpy.linalg.det``)."""
+        return _ul.det(a, signature="d->d")  # type: ignore[no-any-return]
+
+    inv(np.eye(4)[None])
+except Exception:  # pragma: no cover - other numpy layouts
+    inv = np.linalg.inv  # type: ignore[assignment]
+    det = np.linalg.det  # type: ignore[assignment]
 
 
-def predict(x: ArrayLike, P: ArrayLike, F: ArrayLike, Q: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Kalman prediction ``x- = F x``, ``P- = F P F^T + Q``.
+# --------------------------------------------------------------------------- the kernels
+@lru_cache(maxsize=64)
+def cv_transition(dt: int) -> tuple[FloatArray, FloatArray]:
+    """``F`` and ``F^T`` (8, 8) of the constant-velocity model for a step of ``dt`` frames
+    (cached, read-only)."""
+    F = cv_model(float(dt)).F
+    FT = np.ascontiguousarray(F.T)
+    F.setflags(write=False)
+    FT.setflags(write=False)
+    return F, FT
 
-    Parameters
-    ----------
-    x : array_like, shape (..., n)
-        State means.
-    P : array_like, shape (..., n, n)
-        State covariances.
-    F : array_like, shape (n, n) or (..., n, n)
-        Transition matrix (per step).
-    Q : array_like, shape (n, n) or (..., n, n)
-        Process-noise covariance added per step.
 
-    Returns
-    -------
-    x_pred : ndarray, shape (..., n)
-    P_pred : ndarray, shape (..., n, n)
+def damp_velocity_inplace(x: FloatArray, P: FloatArray, rows: NDArray[np.intp], factor: float) -> None:
+    """Scale the velocities of ``rows`` by ``factor``, in place: ``x_v *= d``, ``P = D P D``.
+
+    ``x`` (N, 8), ``P`` (N, 8, 8); ``D = diag(1, 1, 1, 1, d, d, d, d)``, so the velocity block of
+    ``P`` is scaled by ``d^2`` and the position-velocity blocks by ``d``.
     """
-    x = np.asarray(x, dtype=np.float64)
-    P = np.asarray(P, dtype=np.float64)
-    F = np.asarray(F, dtype=np.float64)
-    Q = np.asarray(Q, dtype=np.float64)
-    x_pred = (F @ x[..., None])[..., 0]
-    P_pred = F @ P @ _mT(F) + Q
-    return x_pred, 0.5 * (P_pred + _mT(P_pred))
+    x[rows, 4:] *= factor
+    P[rows, 4:, :] *= factor
+    P[rows, :, 4:] *= factor
 
 
-def update(
-    x: ArrayLike, P: ArrayLike, z: ArrayLike, H: ArrayLike, R: ArrayLike
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Kalman measurement update with the Joseph-form covariance.
+def predict_inplace(x: FloatArray, P: FloatArray, Q: FloatArray, dt: int = 1,
+                    symmetrise: bool = True) -> None:
+    """Constant-velocity prediction ``x- = F x``, ``P- = F P F^T + Q``, in place.
 
     Parameters
     ----------
-    x : array_like, shape (..., n)
-        Predicted state means.
-    P : array_like, shape (..., n, n)
-        Predicted state covariances (symmetric positive definite).
-    z : array_like, shape (..., m)
-        Measurements.
-    H : array_like, shape (m, n) or (..., m, n)
-        Measurement matrix.
-    R : array_like, shape (m, m) or (..., m, m)
-        Measurement-noise covariance.
+    x : ndarray, shape (N, 8)
+        State means, overwritten by the predicted ones.
+    P : ndarray, shape (N, 8, 8)
+        State covariances, overwritten by the predicted ones.
+    Q : ndarray, shape (8, 8) or (N, 8, 8)
+        Process noise of the step (see :func:`cv_model`).
+    dt : int
+        Step length in frames.
+    symmetrise : bool
+        Symmetrise ``F P F^T`` (before ``Q`` is added). ``False`` leaves it symmetric only to
+        rounding; the tracker does that when :func:`update_inplace` (which symmetrises) follows
+        for every row.
+    """
+    F, FT = cv_transition(dt)
+    if dt == 1:
+        x[:, :4] += x[:, 4:]
+    else:
+        x[:, :4] += dt * x[:, 4:]
+    Pn = np.matmul(np.matmul(F, P), FT)
+    if symmetrise:
+        Pn += np.swapaxes(Pn, 1, 2)
+        Pn *= 0.5
+    Pn += Q
+    P[...] = Pn
+
+
+def innovation_cov(P: FloatArray, r: FloatArray) -> FloatArray:
+    """Innovation covariances ``S = H P H^T + R``, shape (N, 4, 4).
+
+    ``P`` (N, 8, 8) predicted covariances; ``r`` (N, 4) the diagonal of ``R`` per track.
+    """
+    n = P.shape[0]
+    S = P[:, :4, :4].copy()
+    S.reshape(n, 16)[:, ::5] += r
+    return S
+
+
+def update_inplace(x: FloatArray, P: FloatArray, z: FloatArray, S_inv: FloatArray, r: FloatArray,
+                   active: FloatArray | None = None) -> None:
+    """Kalman measurement update with the Joseph-form covariance, in place.
+
+    ``K = P H^T S^-1``, ``x+ = x + K (z - H x)``,
+    ``P+ = sym((I - K H) P (I - K H)^T + K R K^T)``.
+
+    Parameters
+    ----------
+    x : ndarray, shape (N, 8)
+        Predicted means, overwritten by the posterior ones.
+    P : ndarray, shape (N, 8, 8)
+        Predicted covariances, overwritten by the posterior ones.
+    z : ndarray, shape (N, 4)
+        The measurement of each row (any finite value where ``active`` is 0).
+    S_inv : ndarray, shape (N, 4, 4)
+        Inverse innovation covariances (:func:`innovation_cov`, :func:`inv`).
+    r : ndarray, shape (N, 4)
+        Diagonal of ``R`` per row.
+    active : ndarray of float, shape (N,), optional
+        1 for rows to update, 0 for rows to leave alone: their gain is zeroed, so ``A = I`` and
+        ``K R K^T = 0`` and ``x``, ``P`` come out unchanged (``P`` symmetrised). One batched call
+        over every row is cheaper than gathering and scattering the updated ones.
+    """
+    n = x.shape[0]
+    K = np.matmul(P[:, :, :4], S_inv)  # (N, 8, 4)
+    if active is not None:
+        K *= active[:, None, None]
+    innov = z - x[:, :4]
+    x += np.matmul(K, innov[:, :, None])[:, :, 0]
+    A = np.zeros((n, 8, 8))
+    np.negative(K, out=A[:, :, :4])
+    A.reshape(n, 64)[:, ::9] += 1.0  # A = I - K H
+    Pn = np.matmul(np.matmul(A, P), A.transpose(0, 2, 1))
+    Pn += np.matmul(K * r[:, None, :], K.transpose(0, 2, 1))
+    np.add(Pn, Pn.transpose(0, 2, 1), out=P)
+    P *= 0.5
+
+
+# --------------------------------------------------------------------------- pure wrappers
+def _batch(a: ArrayLike, tail: tuple[int, ...]) -> tuple[FloatArray, tuple[int, ...]]:
+    """A float64 copy of ``a`` (..., *tail) reshaped to (N, *tail), and its batch shape."""
+    b = np.array(a, dtype=np.float64)
+    if b.shape[b.ndim - len(tail):] != tail:
+        raise ValueError(f"expected trailing shape {tail}, got {b.shape}")
+    batch = b.shape[: b.ndim - len(tail)]
+    return np.ascontiguousarray(b.reshape((-1,) + tail)), batch
+
+
+def predict(x: ArrayLike, P: ArrayLike, Q: ArrayLike, dt: int = 1,
+            symmetrise: bool = True) -> tuple[FloatArray, FloatArray]:
+    """Constant-velocity prediction, pure: :func:`predict_inplace` on copies.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., 8)
+    P : array_like, shape (..., 8, 8)
+    Q : array_like, shape (8, 8) or (..., 8, 8)
+    dt : int
+    symmetrise : bool
 
     Returns
     -------
-    x_post : ndarray, shape (..., n)
-    P_post : ndarray, shape (..., n, n)
+    x_pred : ndarray, shape (..., 8)
+    P_pred : ndarray, shape (..., 8, 8)
+    """
+    xb, batch = _batch(x, (STATE_DIM,))
+    Pb, _ = _batch(P, (STATE_DIM, STATE_DIM))
+    Qb = np.asarray(Q, dtype=np.float64)
+    if Qb.ndim > 2:
+        Qb = np.broadcast_to(Qb, batch + (STATE_DIM, STATE_DIM)).reshape(-1, STATE_DIM, STATE_DIM)
+    predict_inplace(xb, Pb, Qb, dt, symmetrise)
+    return xb.reshape(batch + (STATE_DIM,)), Pb.reshape(batch + (STATE_DIM, STATE_DIM))
+
+
+def update(x: ArrayLike, P: ArrayLike, z: ArrayLike,
+           r: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Kalman box update, pure: :func:`innovation_cov`, :func:`inv`, :func:`update_inplace` on
+    copies, with the measurement's log-likelihood.
+
+    Parameters
+    ----------
+    x : array_like, shape (..., 8)
+        Predicted means.
+    P : array_like, shape (..., 8, 8)
+        Predicted covariances (symmetric positive definite).
+    z : array_like, shape (..., 4)
+        Measurements ``[cx, cy, w, h]``.
+    r : array_like, shape (4,) or (..., 4)
+        Diagonal of the measurement noise ``R``.
+
+    Returns
+    -------
+    x_post : ndarray, shape (..., 8)
+    P_post : ndarray, shape (..., 8, 8)
         ``(I - K H) P (I - K H)^T + K R K^T``, symmetrised.
     log_likelihood : ndarray, shape (...)
-        ``log N(z; H x, H P H^T + R)`` in nats.
+        ``log N(z; H x, S)`` in nats, ``S = H P H^T + R``.
     """
-    x = np.asarray(x, dtype=np.float64)
-    P = np.asarray(P, dtype=np.float64)
-    z = np.asarray(z, dtype=np.float64)
-    H = np.asarray(H, dtype=np.float64)
-    R = np.asarray(R, dtype=np.float64)
-    n = x.shape[-1]
-    m = z.shape[-1]
-    y = z - (H @ x[..., None])[..., 0]
-    PHt = P @ _mT(H)
-    S = H @ PHt + R
-    S = 0.5 * (S + _mT(S))
-    L = np.linalg.cholesky(S)
-    # K = P H^T S^-1, solved rather than inverted: K^T = S^-1 (H P).
-    K = _mT(np.linalg.solve(S, _mT(PHt)))
-    x_post = x + (K @ y[..., None])[..., 0]
-    A = np.eye(n) - K @ H
-    P_post = A @ P @ _mT(A) + K @ R @ _mT(K)
-    P_post = 0.5 * (P_post + _mT(P_post))
-    # log N(y; 0, S) from the Cholesky factor: |S| = prod(diag L)^2, y^T S^-1 y = |L^-1 y|^2.
-    w = np.linalg.solve(L, y[..., None])[..., 0]
-    maha = np.sum(w * w, axis=-1)
-    logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
-    loglik = -0.5 * (maha + logdet + m * _LOG_2PI)
-    return x_post, P_post, loglik
+    xb, batch = _batch(x, (STATE_DIM,))
+    Pb, _ = _batch(P, (STATE_DIM, STATE_DIM))
+    n = xb.shape[0]
+    zb = np.broadcast_to(np.asarray(z, dtype=np.float64), batch + (MEAS_DIM,)).reshape(n, MEAS_DIM)
+    rb = np.broadcast_to(np.asarray(r, dtype=np.float64), batch + (MEAS_DIM,)).reshape(n, MEAS_DIM)
+    S = innovation_cov(Pb, rb)
+    S_inv = inv(S)
+    y = zb - xb[:, :4]
+    maha = np.einsum("ni,nij,nj->n", y, S_inv, y)
+    loglik = -0.5 * (maha + np.log(det(S)) + MEAS_DIM * _LOG_2PI)
+    update_inplace(xb, Pb, zb, S_inv, rb)
+    return (xb.reshape(batch + (STATE_DIM,)), Pb.reshape(batch + (STATE_DIM, STATE_DIM)),
+            loglik.reshape(batch))
 
 
+# --------------------------------------------------------------------------- the model
 class CVModel(NamedTuple):
     """Constant-velocity box model: ``F`` (8, 8), ``Q`` (..., 8, 8), ``H`` (4, 8)."""
 
@@ -211,31 +337,6 @@ def cv_model(
     return CVModel(F, Q, H)
 
 
-def measurement_cov(meas_std: ArrayLike, scale: ArrayLike | None = None) -> FloatArray:
-    """Diagonal box measurement noise ``R``.
-
-    Parameters
-    ----------
-    meas_std : array_like, shape (4,) or scalar
-        Standard deviation of the measured ``cx, cy, w, h``: px when ``scale`` is None, else a
-        fraction of ``scale``.
-    scale : array_like, shape (...), optional
-        Object size in px.
-
-    Returns
-    -------
-    ndarray, shape (4, 4) or (..., 4, 4)
-    """
-    r = np.broadcast_to(np.asarray(meas_std, dtype=np.float64), (MEAS_DIM,))
-    if np.any(r <= 0) or not np.all(np.isfinite(r)):
-        raise ValueError(f"measurement_cov: field 'meas_std': must be finite and > 0, got {r.tolist()}")
-    R = np.diag(r * r)
-    if scale is not None:
-        s = np.asarray(scale, dtype=np.float64)
-        R = (s * s)[..., None, None] * R
-    return R
-
-
 def box_to_z(boxes: ArrayLike) -> FloatArray:
     """Boxes ``[x1, y1, x2, y2]`` (..., 4) px to measurements ``[cx, cy, w, h]`` (..., 4) px."""
     b = np.asarray(boxes, dtype=np.float64)
@@ -265,50 +366,3 @@ def z_to_box(z: ArrayLike) -> FloatArray:
     b[..., 2] = z[..., 0] + hw
     b[..., 3] = z[..., 1] + hh
     return b
-
-
-def rts_smooth(
-    xs: ArrayLike, Ps: ArrayLike, F: ArrayLike, Q: ArrayLike
-) -> tuple[FloatArray, FloatArray]:
-    """Rauch-Tung-Striebel fixed-interval smoother over filtered estimates.
-
-    Parameters
-    ----------
-    xs : array_like, shape (T, ..., n)
-        Filtered (posterior) means at steps ``0 .. T-1``.
-    Ps : array_like, shape (T, ..., n, n)
-        Filtered covariances.
-    F : array_like, shape (n, n) or (T, ..., n, n)
-        Transition from step ``k`` to ``k + 1`` (entry ``k`` of a stacked ``F`` is used for that
-        step; the last entry is unused).
-    Q : array_like, shape (n, n) or (T, ..., n, n)
-        Process noise of the step from ``k`` to ``k + 1``, indexed like ``F``.
-
-    Returns
-    -------
-    xs_smooth : ndarray, shape (T, ..., n)
-    Ps_smooth : ndarray, shape (T, ..., n, n)
-        Smoothed means and covariances (the last step equals the filtered one).
-    """
-    xs = np.array(xs, dtype=np.float64)
-    Ps = np.array(Ps, dtype=np.float64)
-    F = np.asarray(F, dtype=np.float64)
-    Q = np.asarray(Q, dtype=np.float64)
-    T = xs.shape[0]
-    if Ps.shape[0] != T:
-        raise ValueError(f"rts_smooth: field 'Ps': {Ps.shape[0]} steps but xs has {T}")
-    stacked_F = F.ndim == Ps.ndim
-    stacked_Q = Q.ndim == Ps.ndim
-    for k in range(T - 2, -1, -1):
-        Fk = F[k] if stacked_F else F
-        Qk = Q[k] if stacked_Q else Q
-        Pk = Ps[k]
-        P_pred = Fk @ Pk @ _mT(Fk) + Qk
-        P_pred = 0.5 * (P_pred + _mT(P_pred))
-        # Smoother gain C = P_k F^T P_pred^-1, solved: C^T = P_pred^-1 F P_k.
-        C = _mT(np.linalg.solve(P_pred, Fk @ Pk))
-        x_pred = (Fk @ xs[k][..., None])[..., 0]
-        xs[k] = xs[k] + (C @ (xs[k + 1] - x_pred)[..., None])[..., 0]
-        Pn = Pk + C @ (Ps[k + 1] - P_pred) @ _mT(C)
-        Ps[k] = 0.5 * (Pn + _mT(Pn))
-    return xs, Ps

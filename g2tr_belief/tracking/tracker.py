@@ -41,14 +41,24 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from enum import IntEnum
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
-from g2tr_belief.tracking.association import gated_assignment
-from g2tr_belief.tracking.kalman import cv_model, z_to_box
+from .association import associate, class_logp, cosine_distance, label_nll, mahalanobis_sq
+from .kalman import (
+    cv_model,
+    damp_velocity_inplace,
+    det,
+    innovation_cov,
+    inv,
+    predict_inplace,
+    update_inplace,
+    z_to_box,
+)
+from .tracks import HistoryLog, TrackTable
 
 __all__ = [
     "TrackStatus",
@@ -290,35 +300,40 @@ _EMPTY_I = _readonly(np.empty(0, dtype=np.int64))
 # Status codes as plain ints: enum attribute lookups cost microseconds on the hot path.
 _TENT, _CONF, _COAST, _DORM = (int(s) for s in TrackStatus)
 
-# Integer columns of the per-track int table ``_iv`` (N, 8).
-_ID, _ST, _HITS, _FIRST, _LAST, _FROZEN, _RUN, _HASAPP = range(8)
-_NI = 8
-_INT_NAMES = ("ids", "status", "hits", "first_seen", "last_seen", "frozen", "run", "has_app")
-# Float columns of ``_fv`` (N, 5): existence log-odds, then the last [cx, cy, w, h] estimated
-# from a detection (where a dormant track is frozen).
-_EXIST = 0
-_NF = 5
+# Checkpoint keys of the integer per-track fields, in the order of version 1.
+_INT_FIELDS = ("ids", "status", "hits", "first_seen", "last_seen", "frozen", "run", "has_app")
 
-try:  # The batched LAPACK gufuncs without numpy.linalg's per-call wrapper (2-3x cheaper on 4x4).
-    from numpy.linalg import _umath_linalg as _ul
 
-    def _inv(a: FloatArray) -> FloatArray:
-        return _ul.inv(a, signature="d->d")
+class _Detections(NamedTuple):
+    """One frame's detections, checked: ``boxes`` (M, 4) ``[x1, y1, x2, y2]`` px, ``z`` (M, 4)
+    ``[cx, cy, w, h]`` px, ``scores`` (M,), ``labels`` (M,) vocabulary indices, ``app`` (M, K)
+    unit rows, ``runs`` (M,) run ids (None when no detection has a run)."""
 
-    def _det(a: FloatArray) -> FloatArray:
-        return _ul.det(a, signature="d->d")
+    boxes: FloatArray
+    z: FloatArray
+    scores: FloatArray
+    labels: IntArray | None
+    app: FloatArray | None
+    runs: IntArray | None
 
-    _inv(np.eye(4)[None])
-except Exception:  # pragma: no cover - other numpy layouts
-    _inv = np.linalg.inv  # type: ignore[assignment]
-    _det = np.linalg.det  # type: ignore[assignment]
+
+class _Hypotheses(NamedTuple):
+    """Pair costs ``cost`` (n, M) nats (``max_cost`` where gated out), and what the update
+    reuses: ``S_inv`` (n, 4, 4) inverse innovation covariances, ``r`` (n, 4) diagonal of ``R``."""
+
+    cost: FloatArray
+    S_inv: FloatArray
+    r: FloatArray
 
 
 class MultiObjectTracker:
     """Multi-object tracker over box detections; see the module docstring.
 
-    Rows are kept in increasing id order (births append, deaths compact), so every per-track
-    array and every id list in a :class:`StepResult` comes out sorted without sorting.
+    The state is one :class:`~g2tr_belief.tracking.tracks.TrackTable` (a row per track, rows in
+    increasing id order: births append, deaths compact, so every per-track array and every id
+    list in a :class:`StepResult` comes out sorted without sorting) and one
+    :class:`~g2tr_belief.tracking.tracks.HistoryLog`. :meth:`step` runs the roles in turn over
+    that state: predict, hypothesise, associate, update, miss, delete, initiate, record.
 
     Parameters
     ----------
@@ -330,27 +345,14 @@ class MultiObjectTracker:
 
     def __init__(self, params: TrackerParams | None = None, capacity: int = 32) -> None:
         self.params = params if params is not None else TrackerParams()
-        cap = max(int(capacity), 1)
-        self._n = 0
+        self._t = TrackTable(capacity)
+        self._log = HistoryLog()
         self._next_id = 0
         self._frame = -1  # last frame stepped; -1 before the first
-        self._x = np.zeros((cap, 8))
-        self._P = np.zeros((cap, 8, 8))
-        self._iv = np.zeros((cap, _NI), dtype=np.int64)
-        self._fv = np.zeros((cap, _NF))
         self._vocab: list[str] = []
         self._label_index: dict[str, int] = {}
-        self._counts = np.zeros((cap, 4))  # labelled detections per (track, label)
         self._app_dim = 0
-        self._app = np.zeros((cap, 0))
         self._n_still = 0  # rows that are dormant or frozen (not predicted)
-        self._s2_last = np.zeros(0)  # s^2 of every row before this frame's predict
-        # Append-only history log, frame-major: frame, id, [cx, cy, w, h], seen.
-        self._h_n = 0
-        self._h_frame = np.zeros(1024, dtype=np.int64)
-        self._h_id = np.zeros(1024, dtype=np.int64)
-        self._h_z = np.zeros((1024, 4))
-        self._h_seen = np.zeros(1024, dtype=bool)
         self._build_constants()
 
     # ------------------------------------------------------------------ constants
@@ -358,9 +360,8 @@ class MultiObjectTracker:
         p = self.params
         self._accel = (p.accel_std_pos, p.accel_std_pos, p.accel_std_size, p.accel_std_size)
         self._Qu: dict[int, FloatArray] = {}
-        self._Fdt: dict[int, tuple[FloatArray, FloatArray]] = {}
-        self._Ru_diag = np.array([p.meas_std_pos, p.meas_std_pos, p.meas_std_size,
-                                  p.meas_std_size]) ** 2
+        self._r_unit = np.array([p.meas_std_pos, p.meas_std_pos, p.meas_std_size,
+                                 p.meas_std_size]) ** 2
         self._P0u_diag = np.array([p.init_pos_std, p.init_pos_std, p.init_size_std,
                                    p.init_size_std] + [p.init_vel_std] * 4) ** 2
         # A tiny velocity variance keeps a dormant covariance positive definite.
@@ -368,8 +369,7 @@ class MultiObjectTracker:
                                    p.dormant_size_std, 1e-3, 1e-3, 1e-3, 1e-3]) ** 2
         self._P0u = np.diag(self._P0u_diag)
         self._min_s2 = p.min_scale_px**2
-        self._row_template = np.array([0, _TENT if p.birth_hits > 1 else _CONF, 1, 0, 0, 0, -1, 0],
-                                      dtype=np.int64)
+        self._birth_status = _TENT if p.birth_hits > 1 else _CONF
         a, k = p.class_accuracy, p.class_alternatives
         self._beta = math.log(a * k / (1.0 - a))
         self._p_wrong = (1.0 - a) / k
@@ -385,98 +385,14 @@ class MultiObjectTracker:
                 self._Qu[dt] = q
         return q
 
-    # ------------------------------------------------------------------ storage
-    def _arrays(self) -> tuple[str, ...]:
-        return ("_x", "_P", "_iv", "_fv", "_counts", "_app")
-
-    def _grow_rows(self, need: int) -> None:
-        cap = self._x.shape[0]
-        if need <= cap:
-            return
-        new = max(need, 2 * cap)
-        for name in self._arrays():
-            old = getattr(self, name)
-            arr = np.zeros((new,) + old.shape[1:], dtype=old.dtype)
-            arr[:cap] = old
-            setattr(self, name, arr)
-
-    def _grow_vocab(self, need: int) -> None:
-        L = self._counts.shape[1]
-        if need <= L:
-            return
-        arr = np.zeros((self._counts.shape[0], max(need, 2 * L)))
-        arr[:, :L] = self._counts
-        self._counts = arr
-
-    def _log_rows(self, frame: int, rows: IntArray | slice, seen: BoolArray | bool) -> None:
-        ids = self._iv[rows, _ID]
-        k = ids.shape[0]
-        if k == 0:
-            return
-        h = self._h_n
-        if h + k > self._h_frame.shape[0]:
-            new = max(h + k, 2 * self._h_frame.shape[0])
-            for name in ("_h_frame", "_h_id", "_h_z", "_h_seen"):
-                old = getattr(self, name)
-                arr = np.zeros((new,) + old.shape[1:], dtype=old.dtype)
-                arr[:h] = old[:h]
-                setattr(self, name, arr)
-        e = h + k
-        self._h_frame[h:e] = frame
-        self._h_id[h:e] = ids
-        self._h_z[h:e] = self._x[rows, :4]
-        self._h_seen[h:e] = seen
-        self._h_n = e
-
-    def _compact(self, keep: BoolArray) -> None:
-        """Remove the rows where ``keep`` is False, preserving order (so ids stay sorted)."""
-        n = self._n
-        m = int(keep.sum())
-        if keep[:m].all():  # only tail rows go (the usual case: last frame's clutter births)
-            self._n = m
-            return
-        for name in self._arrays():
-            arr = getattr(self, name)
-            if arr.shape[1]:
-                arr[:m] = arr[:n][keep]
-        self._n = m
-
     def _s2(self, x: FloatArray) -> FloatArray:
-        """Squared size ``s^2 = |w h|`` (px^2), floored at ``min_scale_px^2``, shape (N,)."""
+        """Squared size ``s^2 = |w h|`` (px^2) of rows ``x`` (k, >=4), floored at
+        ``min_scale_px^2``, shape (k,)."""
         s2 = x[:, 2] * x[:, 3]
         np.abs(s2, out=s2)
         return np.maximum(s2, self._min_s2, out=s2)
 
-    def _predict_inplace(self, x: FloatArray, P: FloatArray, dt: int, symmetrise: bool) -> None:
-        """Constant-velocity predict of rows ``x`` (k, 8), ``P`` (k, 8, 8), in place.
-
-        ``symmetrise=False`` leaves ``F P F^T`` symmetric only to rounding; the step does that
-        when the Joseph update (which symmetrises) follows for every row.
-        """
-        s2 = self._s2(x)
-        self._s2_last = s2
-        F, FT = self._F(dt)
-        if dt == 1:
-            x[:, :4] += x[:, 4:]
-        else:
-            x[:, :4] += dt * x[:, 4:]
-        Pn = np.matmul(np.matmul(F, P), FT)
-        if symmetrise:
-            Pn += np.swapaxes(Pn, 1, 2)
-            Pn *= 0.5
-        Pn += s2[:, None, None] * self._q_unit(dt)
-        P[...] = Pn
-
-    def _F(self, dt: int) -> tuple[FloatArray, FloatArray]:
-        m = self._Fdt.get(dt)
-        if m is None:
-            F = cv_model(float(dt)).F
-            m = (F, np.ascontiguousarray(F.T))
-            if len(self._Fdt) < 64:
-                self._Fdt[dt] = m
-        return m
-
-    # ------------------------------------------------------------------ the hot path
+    # ------------------------------------------------------------------ the step
     def step(
         self,
         frame: int,
@@ -507,8 +423,59 @@ class MultiObjectTracker:
         -------
         StepResult
         """
-        p = self.params
         frame = int(frame)
+        dets = self._detections(frame, boxes, scores, labels, appearance, run_ids)
+        dt = frame - self._frame if self._frame >= 0 else 1
+        self._frame = frame
+        t = self._t
+        M = dets.z.shape[0]
+        still = self._still() if t.n and self._n_still else None
+        s2 = self._predict(dt, still, symmetrise=M == 0)
+        rows = cols = _EMPTY_I
+        if t.n and M:
+            hyp = self._hypothesise(dets, still, s2)
+            rows, cols = associate(hyp.cost, self.params.max_cost)
+            self._update(dets, hyp, rows, cols, still)
+        ids_r = t.ids[rows]
+        reacquired, unfrozen = self._reacquire(dets, rows, cols, still)
+        confirmed = self._score_hits(frame, dets, rows, cols)
+        switches: tuple[RunSwitch, ...] = ()
+        if dets.runs is not None and rows.size:
+            switches = self._bind_runs(frame, rows, dets.runs[cols])
+        seen_mask = np.zeros(t.n, dtype=bool)
+        seen_mask[rows] = True
+        went_dormant, dead_rows = self._miss(frame, seen_mask, still)
+        unseen, died = self._delete(dead_rows, seen_mask)
+        if dead_rows.size:
+            keep = np.ones(seen_mask.shape[0], dtype=bool)
+            keep[dead_rows] = False
+            seen_mask = seen_mask[keep]
+            still = None if still is None else still[keep]
+        det_track = np.full(M, -1, dtype=np.int64)
+        det_track[cols] = ids_r
+        born = _EMPTY_I
+        cand = self._birth_candidates(dets, cols)
+        if cand.size:
+            born = self._initiate(frame, dets, cand)
+            det_track[cand] = born
+            if dets.runs is not None and (dets.runs[cand] >= 0).any():
+                rows_b = np.arange(t.n - cand.size, t.n)
+                switches = tuple(sorted(switches + self._bind_runs(frame, rows_b, dets.runs[cand]),
+                                        key=lambda w: (w.run_id, w.to_track)))
+        self._record(frame, seen_mask, still, born.size)
+        seen = ids_r if not born.size else np.concatenate([ids_r, born])
+        return StepResult(frame=frame, det_track=det_track, seen=seen, unseen=unseen, born=born,
+                          confirmed=confirmed, reacquired=reacquired, dormant=went_dormant,
+                          died=died, unfrozen=unfrozen, switches=switches)
+
+    # ------------------------------------------------------------------ roles of the step
+    def _detections(self, frame: int, boxes: ArrayLike, scores: ArrayLike,
+                    labels: Sequence[str] | None, appearance: ArrayLike | None,
+                    run_ids: ArrayLike | None) -> _Detections:
+        """Check one frame's input (errors name the field) and convert boxes to ``[cx, cy, w, h]``.
+
+        New labels join the vocabulary; the first appearance vector fixes ``K``.
+        """
         if frame <= self._frame:
             raise TrackerError(f"step: field 'frame': {frame} is not after the last frame {self._frame}")
         B = np.asarray(boxes, dtype=np.float64)
@@ -536,235 +503,293 @@ class MultiObjectTracker:
                 raise TrackerError(f"step: field 'run_ids': expected {M} ids, got {runs.shape[0]}")
             if not (runs >= 0).any():
                 runs = None
+        return _Detections(B, z, sc, lab, app, runs)
 
-        dt = frame - self._frame if self._frame >= 0 else 1
-        self._frame = frame
-        n = self._n
-        x = self._x[:n]
-        P = self._P[:n]
-        iv = self._iv[:n]
-        st = iv[:, _ST]
-        still: BoolArray | None = None
+    def _still(self) -> BoolArray:
+        """Rows that are dormant or frozen (not predicted, matched only by re-identification), (n,)."""
+        n = self._t.n
+        return self._t.frozen[:n] | (self._t.status[:n] == _DORM)  # type: ignore[no-any-return]
 
-        # --- predict every row that is not dormant or frozen; coasting velocity damped
-        if n:
-            if self._n_still:
-                still = (iv[:, _FROZEN] != 0) | (st == _DORM)
-            coast = st == _COAST
-            if still is not None:
-                coast &= ~still
-            if coast.any():
-                ci = coast.nonzero()[0]
-                d = p.velocity_damping**dt
-                x[ci, 4:] *= d
-                P[ci, 4:, :] *= d
-                P[ci, :, 4:] *= d
-            # With detections, the masked Joseph update below symmetrises every row.
-            sym = M == 0
-            if still is None:
-                self._predict_inplace(x, P, dt, sym)
-            else:
-                # Still rows have zero velocity, so predicting them leaves x unchanged; their
-                # covariance is put back. Cheaper than gathering the moving rows.
-                sr = still.nonzero()[0]
-                P_still = P[sr]
-                self._predict_inplace(x, P, dt, sym)
-                P[sr] = P_still
+    def _predict(self, dt: int, still: BoolArray | None, symmetrise: bool) -> FloatArray:
+        """Predict every row ``dt`` frames ahead in place; coasting velocities damped first.
 
-        # --- one cost matrix, one assignment
-        r: IntArray = _EMPTY_I
-        c: IntArray = _EMPTY_I
-        if n and M:
-            # R scales with the track's size at its last estimate (the size Q used too).
-            s2 = self._s2_last
-            Rd = s2[:, None] * self._Ru_diag  # (n, 4): diagonal of R per track
-            S = P[:, :4, :4].copy()
-            S.reshape(n, 16)[:, ::5] += Rd
-            Sinv = _inv(S)
-            y = z[None, :, :] - x[:, None, :4]  # (n, M, 4)
-            d2 = np.matmul(y, Sinv)
-            d2 *= y
-            d2 = d2.sum(axis=2)  # (n, M) squared Mahalanobis distances
-            row_cost = 0.5 * np.log(_det(S))
-            if still is None:
-                infeasible = d2 > p.gate_d2
-            else:
-                gate = np.where(still, p.dormant_gate_d2, p.gate_d2)
-                if not p.frozen_matchable:
-                    gate[iv[:, _FROZEN] != 0] = -1.0
-                row_cost += p.dormant_cost * still
-                infeasible = d2 > gate[:, None]
-            cost = 0.5 * d2
-            cost += row_cost[:, None]
-            if lab is not None and self._vocab:
-                logp = self._counts[:n, : len(self._vocab)] * self._beta
-                logp -= logsumexp(logp, axis=1, keepdims=True)
-                pl = np.exp(logp[:, lab])  # p(class = label_j | track i), (n, M)
-                cost -= np.log(pl * p.class_accuracy + (1.0 - pl) * self._p_wrong)
-            if app is not None:
-                ha = iv[:, _HASAPP] != 0
-                if ha.any():
-                    cd = 1.0 - self._app[:n] @ app.T
-                    cost += np.where(ha[:, None], p.appearance_weight * cd, 0.0)
-                    if still is not None:
-                        infeasible |= (still & ha)[:, None] & (cd > p.dormant_appearance_gate)
-            if runs is not None:
-                bound = (iv[:, _RUN, None] == runs[None, :]) & (runs >= 0)[None, :]
-                if bound.any():
-                    ok_run = bound & (d2 <= p.run_gate_d2)
-                    # Inside the run gate the run's own continuity replaces the motion distance.
-                    cost -= np.where(ok_run, p.run_bonus + 0.5 * d2, 0.0)
-                    infeasible &= ~ok_run
-            cost[infeasible] = p.max_cost
-            r, c = gated_assignment(cost, p.max_cost)
-
-        # --- update the matched rows (Joseph form), re-initialise re-identified still rows.
-        # All rows go through one batched update with the gain of unmatched rows set to zero:
-        # for them A = I and K R K^T = 0, so P and x come out unchanged (and symmetrised),
-        # which is cheaper than gathering and scattering the matched rows.
-        reacq = unfrozen = confirmed_now = _EMPTY_I
-        ids_r = iv[r, _ID]
-        if n and M:
-            if still is not None and r.size:
-                is_still = still[r]
-                re_r, re_c = r[is_still], c[is_still]
-                ru, cu = r[~is_still], c[~is_still]
-            else:
-                re_r = _EMPTY_I
-                ru, cu = r, c
-            K = np.matmul(P[:, :, :4], Sinv)  # (n, 8, 4)
-            if ru.size < n:
-                gain_on = np.zeros(n)
-                gain_on[ru] = 1.0
-                K *= gain_on[:, None, None]
-            col_of = np.zeros(n, dtype=np.intp)
-            col_of[ru] = cu
-            innov = z[col_of]
-            innov -= x[:, :4]
-            x += np.matmul(K, innov[:, :, None])[:, :, 0]
-            A = np.zeros((n, 8, 8))
-            np.negative(K, out=A[:, :, :4])
-            A.reshape(n, 64)[:, ::9] += 1.0  # A = I - K H
-            Pn = np.matmul(np.matmul(A, P), A.transpose(0, 2, 1))
-            Pn += np.matmul(K * Rd[:, None, :], K.transpose(0, 2, 1))
-            np.add(Pn, Pn.transpose(0, 2, 1), out=P)
-            P *= 0.5
-        if r.size:
-            if re_r.size:
-                self._init_rows(re_r, z[re_c])
-                reacq = iv[re_r, _ID]
-                fz = iv[re_r, _FROZEN] != 0
-                if fz.any():
-                    unfrozen = reacq[fz]
-                    iv[re_r, _FROZEN] = 0
-                self._n_still -= int(re_r.size)
-                iv[re_r, _ST] = _CONF
-            hits = iv[r, _HITS] + 1
-            iv[r, _HITS] = hits
-            iv[r, _LAST] = frame
-            self._fv[r, _EXIST] += self._hit_lo
-            self._fv[r, 1:5] = x[r, :4]
-            st_r = iv[r, _ST]
-            tent = st_r == _TENT
-            promote = tent & (hits >= p.birth_hits)
-            if promote.any():
-                confirmed_now = ids_r[promote]
-            iv[r, _ST] = np.where(tent & ~promote, _TENT, _CONF)
-            if lab is not None:
-                self._counts[r, lab[c]] += 1.0
-            if app is not None:
-                had = iv[r, _HASAPP] != 0
-                new = np.where(had[:, None],
-                               (1.0 - p.appearance_rate) * self._app[r] + p.appearance_rate * app[c],
-                               app[c])
-                nrm = np.linalg.norm(new, axis=1)
-                self._app[r] = new / np.where(nrm > 0, nrm, 1.0)[:, None]
-                iv[r, _HASAPP] = 1
-
-        switches: tuple[RunSwitch, ...] = ()
-        if runs is not None and r.size:
-            switches = self._bind_runs(frame, r, runs[c])
-
-        # --- unmatched rows: existence, coasting -> dormant, tentative deaths
-        died = went_dormant = unseen = _EMPTY_I
-        seen_mask = np.zeros(0, dtype=bool)
-        if n:
-            seen_mask = np.zeros(n, dtype=bool)
-            seen_mask[r] = True
-            unm = ~seen_mask
-            unm_live = unm if still is None else unm & ~still
-            dead_rows = _EMPTY_I
-            if unm_live.any():
-                rows = unm_live.nonzero()[0]
-                ex = self._fv[rows, _EXIST] + self._miss_lo
-                self._fv[rows, _EXIST] = ex
-                tent = iv[rows, _ST] == _TENT
-                misses = frame - iv[rows, _LAST]
-                dead = tent & ((ex < p.death_logodds) | (misses > p.tentative_max_misses))
-                to_dormant = ~tent & (misses > p.max_coast)
-                iv[rows[~tent & ~to_dormant], _ST] = _COAST
-                if to_dormant.any():
-                    dr = rows[to_dormant]
-                    self._make_dormant(dr)
-                    went_dormant = iv[dr, _ID]
-                if dead.any():
-                    dead_rows = rows[dead]
-                    died = iv[dead_rows, _ID]
-            if dead_rows.size:
-                unm[dead_rows] = False
-                unseen = iv[unm, _ID]
-                keep_rows = np.ones(n, dtype=bool)
-                keep_rows[dead_rows] = False
-                self._compact(keep_rows)
-                seen_mask = seen_mask[keep_rows]
-                if still is not None:
-                    still = still[keep_rows]
-            else:
-                unseen = iv[unm, _ID]
-
-        # --- births from unmatched detections, in a canonical (detection-order-free) order
-        det_track = np.full(M, -1, dtype=np.int64)
-        det_track[c] = ids_r
-        born = _EMPTY_I
-        if M:
-            if r.size:
-                free = np.ones(M, dtype=bool)
-                free[c] = False
-                free &= sc >= p.birth_min_score
-            else:
-                free = sc >= p.birth_min_score
-            if free.any():
-                cand = free.nonzero()[0]
-                if cand.size > 1:
-                    bc = B[cand]
-                    cand = cand[np.lexsort((sc[cand], bc[:, 3], bc[:, 2], bc[:, 1], bc[:, 0]))]
-                born = self._birth(frame, z[cand], cand, lab, app)
-                det_track[cand] = born
-                if runs is not None:
-                    rr = runs[cand]
-                    if (rr >= 0).any():
-                        rows_b = np.arange(self._n - cand.size, self._n)
-                        switches = tuple(sorted(switches + self._bind_runs(frame, rows_b, rr),
-                                                key=lambda w: (w.run_id, w.to_track)))
-        # --- history: one block per frame, every row whose box changed (born ones included)
-        n_old = self._n - born.size
+        Still rows have zero velocity, so predicting them leaves ``x`` unchanged; their covariance
+        is put back (cheaper than gathering the moving rows). Returns ``s^2`` (n,) of every row
+        before the predict: the size both ``Q`` and ``R`` scale with this frame.
+        """
+        t = self._t
+        n = t.n
+        if not n:
+            return np.zeros(0)
+        x, P = t.x[:n], t.P[:n]
+        coast = t.status[:n] == _COAST
+        if still is not None:
+            coast &= ~still
+        if coast.any():
+            damp_velocity_inplace(x, P, coast.nonzero()[0], self.params.velocity_damping**dt)
+        s2 = self._s2(x)
+        Q = s2[:, None, None] * self._q_unit(dt)
         if still is None:
-            if born.size:
-                self._log_rows(frame, slice(0, self._n), np.concatenate([seen_mask, np.ones(born.size, dtype=bool)]) if n_old else True)
-            elif n_old:
-                self._log_rows(frame, slice(0, n_old), seen_mask)
+            predict_inplace(x, P, Q, dt, symmetrise)
         else:
-            ch = (seen_mask | ~still).nonzero()[0]
-            if born.size:
-                ch = np.concatenate([ch, np.arange(n_old, self._n)])
-                seen_ch = np.concatenate([seen_mask, np.ones(born.size, dtype=bool)])[ch]
-            else:
-                seen_ch = seen_mask[ch]
-            self._log_rows(frame, ch, seen_ch)
-        seen = ids_r if not born.size else np.concatenate([ids_r, born])
-        return StepResult(frame=frame, det_track=det_track, seen=seen, unseen=unseen, born=born,
-                          confirmed=confirmed_now, reacquired=reacq, dormant=went_dormant,
-                          died=died, unfrozen=unfrozen, switches=switches)
+            sr = still.nonzero()[0]
+            P_still = P[sr]
+            predict_inplace(x, P, Q, dt, symmetrise)
+            P[sr] = P_still
+        return s2
+
+    def _hypothesise(self, dets: _Detections, still: BoolArray | None, s2: FloatArray) -> _Hypotheses:
+        """Cost (n, M) of every (track, detection) pair, gated pairs set to ``max_cost``.
+
+        ``0.5 (d2 + log |S|)`` (plus ``dormant_cost`` for still rows), then the class, appearance
+        and run terms; see the module docstring. ``R`` scales with ``s2`` (n,), the size ``Q`` used.
+        """
+        p = self.params
+        t = self._t
+        n = t.n
+        r = s2[:, None] * self._r_unit  # (n, 4): diagonal of R per track
+        S = innovation_cov(t.P[:n], r)
+        S_inv = inv(S)
+        d2 = mahalanobis_sq(t.x[:n], S_inv, dets.z)
+        row_cost = 0.5 * np.log(det(S))
+        if still is None:
+            infeasible = d2 > p.gate_d2
+        else:
+            gate = np.where(still, p.dormant_gate_d2, p.gate_d2)
+            if not p.frozen_matchable:
+                gate[t.frozen[:n]] = -1.0
+            row_cost += p.dormant_cost * still
+            infeasible = d2 > gate[:, None]
+        cost = 0.5 * d2
+        cost += row_cost[:, None]
+        if dets.labels is not None and self._vocab:
+            logp = class_logp(t.counts[:n, : len(self._vocab)], self._beta)
+            cost += label_nll(logp, dets.labels, p.class_accuracy, self._p_wrong)
+        if dets.app is not None:
+            self._appearance_term(cost, infeasible, dets.app, still)
+        if dets.runs is not None:
+            self._run_term(cost, infeasible, d2, dets.runs)
+        cost[infeasible] = p.max_cost
+        return _Hypotheses(cost, S_inv, r)
+
+    def _appearance_term(self, cost: FloatArray, infeasible: BoolArray, app: FloatArray,
+                         still: BoolArray | None) -> None:
+        """Add ``appearance_weight * (1 - cos)`` to ``cost`` (n, M) for rows with appearance;
+        gate still rows by ``dormant_appearance_gate`` (in ``infeasible``)."""
+        n = self._t.n
+        ha = self._t.has_app[:n]
+        if not ha.any():
+            return
+        cd = cosine_distance(self._t.app[:n], app)
+        cost += np.where(ha[:, None], self.params.appearance_weight * cd, 0.0)
+        if still is not None:
+            infeasible |= (still & ha)[:, None] & (cd > self.params.dormant_appearance_gate)
+
+    def _run_term(self, cost: FloatArray, infeasible: BoolArray, d2: FloatArray, runs: IntArray) -> None:
+        """A run's detection on the track it is joined to: inside ``run_gate_d2`` the run's own
+        continuity replaces the motion distance, less ``run_bonus``, and the pair is feasible."""
+        p = self.params
+        bound = (self._t.run[: self._t.n, None] == runs[None, :]) & (runs >= 0)[None, :]
+        if bound.any():
+            ok_run = bound & (d2 <= p.run_gate_d2)
+            cost -= np.where(ok_run, p.run_bonus + 0.5 * d2, 0.0)
+            infeasible &= ~ok_run
+
+    def _update(self, dets: _Detections, hyp: _Hypotheses, rows: IntArray, cols: IntArray,
+                still: BoolArray | None) -> None:
+        """Kalman-update the matched moving rows in place (one batched call over every row, the
+        gain zeroed on the others); matched still rows are re-initialised by :meth:`_reacquire`."""
+        t = self._t
+        n = t.n
+        if still is not None and rows.size:
+            moving = ~still[rows]
+            rows, cols = rows[moving], cols[moving]
+        active = None
+        if rows.size < n:
+            active = np.zeros(n)
+            active[rows] = 1.0
+        col_of = np.zeros(n, dtype=np.intp)
+        col_of[rows] = cols
+        update_inplace(t.x[:n], t.P[:n], dets.z[col_of], hyp.S_inv, hyp.r, active)
+
+    def _reacquire(self, dets: _Detections, rows: IntArray, cols: IntArray,
+                   still: BoolArray | None) -> tuple[IntArray, IntArray]:
+        """Re-initialise matched still rows at their detection, confirmed and unfrozen.
+
+        Returns the ids re-identified and, of those, the ones that were frozen.
+        """
+        if still is None or not rows.size:
+            return _EMPTY_I, _EMPTY_I
+        is_still = still[rows]
+        re_r = rows[is_still]
+        if not re_r.size:
+            return _EMPTY_I, _EMPTY_I
+        t = self._t
+        self._init_rows(re_r, dets.z[cols[is_still]])
+        reacquired = t.ids[re_r]
+        fz = t.frozen[re_r]
+        unfrozen = _EMPTY_I
+        if fz.any():
+            unfrozen = reacquired[fz]
+            t.frozen[re_r] = False
+        self._n_still -= int(re_r.size)
+        t.status[re_r] = _CONF
+        return reacquired, unfrozen
+
+    def _score_hits(self, frame: int, dets: _Detections, rows: IntArray, cols: IntArray) -> IntArray:
+        """Matched rows: hits, last seen, existence, last estimate, confirmation, class counts and
+        running appearance. Returns the ids confirmed this frame."""
+        if not rows.size:
+            return _EMPTY_I
+        p = self.params
+        t = self._t
+        hits = t.hits[rows] + 1
+        t.hits[rows] = hits
+        t.last_seen[rows] = frame
+        t.exist[rows] += self._hit_lo
+        t.last_z[rows] = t.x[rows, :4]
+        tent = t.status[rows] == _TENT
+        promote = tent & (hits >= p.birth_hits)
+        confirmed = t.ids[rows][promote] if promote.any() else _EMPTY_I
+        t.status[rows] = np.where(tent & ~promote, _TENT, _CONF)
+        if dets.labels is not None:
+            t.counts[rows, dets.labels[cols]] += 1.0
+        if dets.app is not None:
+            a = dets.app[cols]
+            new = np.where(t.has_app[rows][:, None],
+                           (1.0 - p.appearance_rate) * t.app[rows] + p.appearance_rate * a, a)
+            nrm = np.linalg.norm(new, axis=1)
+            t.app[rows] = new / np.where(nrm > 0, nrm, 1.0)[:, None]
+            t.has_app[rows] = True
+        return confirmed
+
+    def _miss(self, frame: int, seen_mask: BoolArray, still: BoolArray | None) -> tuple[IntArray, IntArray]:
+        """Unmatched moving rows: existence miss, confirmed ones coast and, after ``max_coast``
+        unseen frames, go dormant. Returns the ids gone dormant and the rows of tentative tracks
+        that die (too unlikely or missed too often)."""
+        p = self.params
+        t = self._t
+        unm_live = ~seen_mask if still is None else ~seen_mask & ~still
+        if not unm_live.any():
+            return _EMPTY_I, _EMPTY_I
+        rows = unm_live.nonzero()[0]
+        ex = t.exist[rows] + self._miss_lo
+        t.exist[rows] = ex
+        tent = t.status[rows] == _TENT
+        misses = frame - t.last_seen[rows]
+        dead = tent & ((ex < p.death_logodds) | (misses > p.tentative_max_misses))
+        to_dormant = ~tent & (misses > p.max_coast)
+        t.status[rows[~tent & ~to_dormant]] = _COAST
+        went_dormant = _EMPTY_I
+        if to_dormant.any():
+            dr = rows[to_dormant]
+            self._make_dormant(dr)
+            went_dormant = t.ids[dr]
+        return went_dormant, (rows[dead] if dead.any() else _EMPTY_I)
+
+    def _delete(self, dead_rows: IntArray, seen_mask: BoolArray) -> tuple[IntArray, IntArray]:
+        """Remove ``dead_rows``. Returns the ids of the surviving unmatched rows and of the dead."""
+        t = self._t
+        n = t.n
+        unm = ~seen_mask
+        if not dead_rows.size:
+            return t.ids[:n][unm], _EMPTY_I
+        died = t.ids[dead_rows]
+        unm[dead_rows] = False
+        unseen = t.ids[:n][unm]
+        keep = np.ones(n, dtype=bool)
+        keep[dead_rows] = False
+        t.compact(keep)
+        return unseen, died
+
+    def _birth_candidates(self, dets: _Detections, cols: IntArray) -> IntArray:
+        """Unmatched detections strong enough to start a track, in a canonical (detection-order
+        free) order: by box, then score. Shape (k,)."""
+        M = dets.z.shape[0]
+        if not M:
+            return _EMPTY_I
+        min_score = self.params.birth_min_score
+        if cols.size:
+            free = np.ones(M, dtype=bool)
+            free[cols] = False
+            free &= dets.scores >= min_score
+        else:
+            free = dets.scores >= min_score
+        if not free.any():
+            return _EMPTY_I
+        cand = free.nonzero()[0]
+        if cand.size > 1:
+            bc, sc = dets.boxes[cand], dets.scores[cand]
+            cand = cand[np.lexsort((sc, bc[:, 3], bc[:, 2], bc[:, 1], bc[:, 0]))]
+        return cand
+
+    def _initiate(self, frame: int, dets: _Detections, cand: IntArray) -> IntArray:
+        """Start a tentative track (confirmed if ``birth_hits`` is 1) at each detection ``cand``
+        (k,): new rows at the end, zero velocity, the birth covariance. Returns the new ids."""
+        t = self._t
+        k = cand.size
+        blk = t.append(k)
+        z = dets.z[cand]
+        ids = np.arange(self._next_id, self._next_id + k, dtype=np.int64)
+        self._next_id += k
+        t.x[blk, :4] = z
+        t.x[blk, 4:] = 0.0
+        t.P[blk] = self._s2(z)[:, None, None] * self._P0u
+        t.ids[blk] = ids
+        t.status[blk] = self._birth_status
+        t.hits[blk] = 1
+        t.first_seen[blk] = frame
+        t.last_seen[blk] = frame
+        t.frozen[blk] = False
+        t.run[blk] = -1
+        t.exist[blk] = self.params.birth_logodds
+        t.last_z[blk] = z
+        if self._vocab:  # no row holds label counts before the first label
+            t.counts[blk] = 0.0
+            if dets.labels is not None:
+                t.counts[np.arange(blk.start, blk.stop), dets.labels[cand]] = 1.0
+        t.has_app[blk] = dets.app is not None and self._app_dim > 0
+        if self._app_dim:
+            t.app[blk] = dets.app[cand] if dets.app is not None else 0.0
+        return ids
+
+    def _record(self, frame: int, seen_mask: BoolArray, still: BoolArray | None, n_born: int) -> None:
+        """Log one block for the frame: every row whose box changed (still rows that stayed
+        still do not), the ``n_born`` newborn last rows included."""
+        t = self._t
+        n_old = t.n - n_born
+        if still is None:
+            if n_born:
+                seen = np.concatenate([seen_mask, np.ones(n_born, dtype=bool)]) if n_old else True
+                self._log.append(frame, t.ids[: t.n], t.x[: t.n], seen)
+            elif n_old:
+                self._log.append(frame, t.ids[:n_old], t.x[:n_old], seen_mask)
+            return
+        ch = (seen_mask | ~still).nonzero()[0]
+        if n_born:
+            ch = np.concatenate([ch, np.arange(n_old, t.n)])
+            seen_ch = np.concatenate([seen_mask, np.ones(n_born, dtype=bool)])[ch]
+        else:
+            seen_ch = seen_mask[ch]
+        self._log.append(frame, t.ids[ch], t.x[ch], seen_ch)
+
+    def _bind_runs(self, frame: int, rows: IntArray, run_of_row: IntArray) -> tuple[RunSwitch, ...]:
+        """Join each row to the run its detection came from; report runs that changed track."""
+        out: list[RunSwitch] = []
+        t = self._t
+        run_col = t.run[: t.n]
+        sel = ((run_of_row >= 0) & (run_col[rows] != run_of_row)).nonzero()[0]
+        for i in sel.tolist():
+            row = int(rows[i])
+            run = int(run_of_row[i])
+            prev = (run_col == run).nonzero()[0]
+            run_col[prev] = -1
+            run_col[row] = run
+            if prev.size:
+                out.append(RunSwitch(frame=frame, run_id=run, from_track=int(t.ids[prev[0]]),
+                                     to_track=int(t.ids[row])))
+        out.sort(key=lambda w: (w.run_id, w.to_track))
+        return tuple(out)
 
     def _label_indices(self, labels: Sequence[str], M: int) -> IntArray:
         if len(labels) != M:
@@ -776,7 +801,7 @@ class MultiObjectTracker:
                     raise TrackerError(f"step: field 'labels': expected str, got {type(w).__name__}")
                 li[w] = len(self._vocab)
                 self._vocab.append(w)
-        self._grow_vocab(len(self._vocab))
+        self._t.grow_labels(len(self._vocab))
         return np.fromiter((li[w] for w in labels), dtype=np.int64, count=M)
 
     def _unit_appearance(self, appearance: ArrayLike, M: int) -> FloatArray:
@@ -785,7 +810,7 @@ class MultiObjectTracker:
             raise TrackerError(f"step: field 'appearance': expected finite (M={M}, K), got shape {app.shape}")
         if self._app_dim == 0:
             self._app_dim = app.shape[1]
-            self._app = np.zeros((self._x.shape[0], self._app_dim))
+            self._t.set_appearance_dim(self._app_dim)
         elif app.shape[1] != self._app_dim:
             raise TrackerError(f"step: field 'appearance': expected K={self._app_dim}, got {app.shape[1]}")
         nrm = np.linalg.norm(app, axis=1)
@@ -795,82 +820,34 @@ class MultiObjectTracker:
     # ------------------------------------------------------------------ lifecycle helpers
     def _diag_cov(self, s2: FloatArray, unit_diag: FloatArray) -> FloatArray:
         """Diagonal covariances ``s2_i * diag(unit_diag)``, shape (k, 8, 8)."""
-        return s2[:, None, None] * np.diag(unit_diag)
+        return s2[:, None, None] * np.diag(unit_diag)  # type: ignore[no-any-return]
 
     def _init_rows(self, rows: IntArray, z: FloatArray) -> None:
         """(Re)initialise rows from measurements ``z`` (k, 4): zero velocity, birth covariance."""
-        self._x[rows, :4] = z
-        self._x[rows, 4:] = 0.0
-        self._P[rows] = self._diag_cov(self._s2(z), self._P0u_diag)
+        t = self._t
+        t.x[rows, :4] = z
+        t.x[rows, 4:] = 0.0
+        t.P[rows] = self._diag_cov(self._s2(z), self._P0u_diag)
 
     def _make_dormant(self, rows: IntArray) -> None:
         """Freeze rows at their last estimate from a detection, with the wide dormant covariance."""
-        self._x[rows, :4] = self._fv[rows, 1:5]
-        self._x[rows, 4:] = 0.0
-        self._P[rows] = self._diag_cov(self._s2(self._x[rows]), self._Pdu_diag)
-        already = self._iv[rows, _FROZEN] != 0
-        self._iv[rows, _ST] = _DORM
+        t = self._t
+        t.x[rows, :4] = t.last_z[rows]
+        t.x[rows, 4:] = 0.0
+        t.P[rows] = self._diag_cov(self._s2(t.x[rows]), self._Pdu_diag)
+        already = t.frozen[rows]
+        t.status[rows] = _DORM
         self._n_still += int((~already).sum())
-
-    def _birth(self, frame: int, z: FloatArray, cols: IntArray, lab: IntArray | None,
-               app: FloatArray | None) -> IntArray:
-        k = z.shape[0]
-        n0 = self._n
-        self._grow_rows(n0 + k)
-        e = n0 + k
-        ids = np.arange(self._next_id, self._next_id + k, dtype=np.int64)
-        self._next_id += k
-        self._n = e
-        xb = self._x[n0:e]
-        xb[:, :4] = z
-        xb[:, 4:] = 0.0
-        self._P[n0:e] = self._s2(z)[:, None, None] * self._P0u
-        blk = self._iv[n0:e]
-        blk[:] = self._row_template
-        blk[:, _ID] = ids
-        blk[:, _FIRST : _LAST + 1] = frame
-        fv = self._fv[n0:e]
-        fv[:, _EXIST] = self.params.birth_logodds
-        fv[:, 1:5] = z
-        if self._vocab:  # no row holds label counts before the first label
-            self._counts[n0:e] = 0.0
-            if lab is not None:
-                self._counts[np.arange(n0, e), lab[cols]] = 1.0
-        if self._app_dim:
-            if app is not None:
-                self._app[n0:e] = app[cols]
-                blk[:, _HASAPP] = 1
-            else:
-                self._app[n0:e] = 0.0
-        return ids
-
-    def _bind_runs(self, frame: int, rows: IntArray, run_of_row: IntArray) -> tuple[RunSwitch, ...]:
-        """Join each row to the run its detection came from; report runs that changed track."""
-        out: list[RunSwitch] = []
-        run_col = self._iv[: self._n, _RUN]
-        sel = ((run_of_row >= 0) & (run_col[rows] != run_of_row)).nonzero()[0]
-        for i in sel.tolist():
-            row = int(rows[i])
-            run = int(run_of_row[i])
-            prev = (run_col == run).nonzero()[0]
-            run_col[prev] = -1
-            run_col[row] = run
-            if prev.size:
-                out.append(RunSwitch(frame=frame, run_id=run, from_track=int(self._iv[prev[0], _ID]),
-                                     to_track=int(self._iv[row, _ID])))
-        out.sort(key=lambda w: (w.run_id, w.to_track))
-        return tuple(out)
 
     # ------------------------------------------------------------------ external control
     def _row(self, track_id: int) -> int:
-        ids = self._iv[: self._n, _ID]
-        r = int(np.searchsorted(ids, int(track_id)))
-        if r >= self._n or ids[r] != int(track_id):
+        r = self._t.row_of(track_id)
+        if r < 0:
             raise TrackerError(f"field 'track_id': no live track {track_id}")
         return r
 
     def _is_still(self, r: int) -> bool:
-        return bool(self._iv[r, _FROZEN] != 0 or self._iv[r, _ST] == _DORM)
+        return bool(self._t.frozen[r] or self._t.status[r] == _DORM)
 
     def set_box(self, track_id: int, box: ArrayLike, frozen: bool = True,
                 frame: int | None = None) -> None:
@@ -894,22 +871,23 @@ class MultiObjectTracker:
         if b.shape != (4,) or not np.isfinite(b).all() or b[2] <= b[0] or b[3] <= b[1]:
             raise TrackerError("set_box: field 'box': expected finite [x1, y1, x2, y2] with "
                                f"x2 > x1, y2 > y1, got {b.tolist()}")
+        t = self._t
         rows = np.array([r])
         z = np.array([[0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]), b[2] - b[0], b[3] - b[1]]])
         was_still = self._is_still(r)
-        self._x[r, :4] = z[0]
-        self._x[r, 4:] = 0.0
+        t.x[r, :4] = z[0]
+        t.x[r, 4:] = 0.0
         if frozen:
-            self._P[rows] = self._diag_cov(self._s2(z), self._Pdu_diag)
-            self._iv[r, _FROZEN] = 1
+            t.P[rows] = self._diag_cov(self._s2(z), self._Pdu_diag)
+            t.frozen[r] = True
             if not was_still:
                 self._n_still += 1
         elif not was_still:
-            self._P[r, 4:, :] = 0.0
-            self._P[r, :, 4:] = 0.0
-            self._P[r, 4:, 4:] = np.diag(self._s2(z)[0] * self._P0u_diag[4:])
+            t.P[r, 4:, :] = 0.0
+            t.P[r, :, 4:] = 0.0
+            t.P[r, 4:, 4:] = np.diag(self._s2(z)[0] * self._P0u_diag[4:])
         f = self._frame if frame is None else int(frame)
-        self._log_rows(max(f, 0), rows, False)
+        self._log.append(max(f, 0), t.ids[rows], t.x[rows], False)
 
     def release(self, track_id: int) -> None:
         """Unfreeze a track set by :meth:`set_box`: it waits, dormant, at its current box.
@@ -917,22 +895,23 @@ class MultiObjectTracker:
         A tentative track goes back to being predicted (and can die) instead.
         """
         r = self._row(track_id)
-        if self._iv[r, _FROZEN] == 0:
+        t = self._t
+        if not t.frozen[r]:
             return
-        self._iv[r, _FROZEN] = 0
-        if self._iv[r, _ST] == _TENT:
+        t.frozen[r] = False
+        if t.status[r] == _TENT:
             self._n_still -= 1
             return
-        self._iv[r, _ST] = _DORM  # still counted in _n_still
+        t.status[r] = _DORM  # still counted in _n_still
 
     def drop(self, track_id: int) -> None:
         """Delete a track (the caller's decision; the tracker never deletes confirmed tracks)."""
         r = self._row(track_id)
         if self._is_still(r):
             self._n_still -= 1
-        keep = np.ones(self._n, dtype=bool)
+        keep = np.ones(self._t.n, dtype=bool)
         keep[r] = False
-        self._compact(keep)
+        self._t.compact(keep)
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -943,17 +922,17 @@ class MultiObjectTracker:
     @property
     def track_ids(self) -> IntArray:
         """Ids of the live tracks, shape (N,), increasing; every per-track array follows it."""
-        return _readonly(self._iv[: self._n, _ID].copy())
+        return _readonly(self._t.ids[: self._t.n].copy())
 
     @property
     def status(self) -> NDArray[np.int8]:
         """:class:`TrackStatus` codes, shape (N,), aligned with :attr:`track_ids`."""
-        return _readonly(self._iv[: self._n, _ST].astype(np.int8))
+        return _readonly(self._t.status[: self._t.n].astype(np.int8))
 
     @property
     def frozen(self) -> BoolArray:
         """Whether each track is frozen by :meth:`set_box`, shape (N,)."""
-        return _readonly(self._iv[: self._n, _FROZEN] != 0)
+        return _readonly(self._t.frozen[: self._t.n].copy())
 
     @property
     def vocabulary(self) -> tuple[str, ...]:
@@ -962,17 +941,17 @@ class MultiObjectTracker:
 
     def boxes_at_current(self) -> FloatArray:
         """Boxes ``[x1, y1, x2, y2]`` px of every live track at the last frame, shape (N, 4)."""
-        return z_to_box(self._x[: self._n])
+        return z_to_box(self._t.x[: self._t.n])
 
     def state_of(self, track_id: int) -> tuple[FloatArray, FloatArray]:
         """Mean (8,) and covariance (8, 8) of one track's box state (copies)."""
         r = self._row(track_id)
-        return self._x[r].copy(), self._P[r].copy()
+        return self._t.x[r].copy(), self._t.P[r].copy()
 
     def existence_logodds(self, track_id: int) -> float:
         """Existence log-odds: hits add ``log(p_detect / p_false)``, expected misses
         ``log((1 - p_detect) / (1 - p_false))``; dormant and frozen frames add nothing."""
-        return float(self._fv[self._row(track_id), _EXIST])
+        return float(self._t.exist[self._row(track_id)])
 
     def class_logp(self, track_id: int) -> dict[str, float]:
         """Log-probability over the label vocabulary for one track (empty before any label).
@@ -985,45 +964,44 @@ class MultiObjectTracker:
         L = len(self._vocab)
         if L == 0:
             return {}
-        lp = self._counts[r, :L] * self._beta
+        lp = self._t.counts[r, :L] * self._beta
         lp = lp - logsumexp(lp)
         return {w: float(v) for w, v in zip(self._vocab, lp, strict=True)}
 
     def appearance(self, track_id: int) -> FloatArray | None:
         """Unit-norm running-mean appearance vector (K,) of a track, None if it has none."""
         r = self._row(track_id)
-        if self._iv[r, _HASAPP] == 0:
+        if not self._t.has_app[r]:
             return None
-        return self._app[r].copy()
+        return self._t.app[r].copy()
 
     def run_of(self, track_id: int) -> int:
         """The single-object run the track is joined to, -1 for none."""
-        return int(self._iv[self._row(track_id), _RUN])
+        return int(self._t.run[self._row(track_id)])
 
     def last_seen(self, track_id: int) -> int:
         """Last frame a detection went to the track."""
-        return int(self._iv[self._row(track_id), _LAST])
+        return int(self._t.last_seen[self._row(track_id)])
 
     def history(self, track_id: int) -> TrackHistory:
         """Every box the track had, in frame order (see :class:`TrackHistory`).
 
         Also answers for tracks removed since (dead tentative or dropped).
         """
-        sel = (self._h_id[: self._h_n] == int(track_id)).nonzero()[0]
-        return TrackHistory(frames=_readonly(self._h_frame[sel]),
-                            boxes=_readonly(z_to_box(self._h_z[sel])),
-                            seen=_readonly(self._h_seen[sel]))
+        sel = self._log.rows_of(track_id)
+        return TrackHistory(frames=_readonly(self._log.frame[sel]),
+                            boxes=_readonly(z_to_box(self._log.z[sel])),
+                            seen=_readonly(self._log.seen[sel]))
 
     def box_at(self, track_id: int, frame: int) -> FloatArray | None:
         """The track's box ``[x1, y1, x2, y2]`` px at ``frame`` (None before it was born)."""
-        hi = int(np.searchsorted(self._h_frame[: self._h_n], int(frame), side="right"))
-        sel = (self._h_id[:hi] == int(track_id)).nonzero()[0]
+        sel = self._log.rows_of(track_id, up_to_frame=frame)
         if sel.size == 0:
             return None
-        return z_to_box(self._h_z[sel[-1]])
+        return z_to_box(self._log.z[sel[-1]])
 
     def __len__(self) -> int:
-        return self._n
+        return self._t.n
 
     # ------------------------------------------------------------------ checkpoint
     def to_state(self) -> dict[str, Any]:
@@ -1032,27 +1010,28 @@ class MultiObjectTracker:
         Keys: ``version``, ``frame``, ``next_id``, ``app_dim``, ``param.<name>`` for every
         :class:`TrackerParams` field, ``vocab`` (str array), per-track arrays (N rows: ``x``,
         ``P``, ``ids``, ``status``, ``hits``, ``first_seen``, ``last_seen``, ``frozen``, ``run``,
-        ``has_app``, ``exist``, ``last_z``, ``counts``, ``app``) and the history log
+        ``has_app`` (int64), ``exist``, ``last_z``, ``counts``, ``app``) and the history log
         (``h_frame``, ``h_id``, ``h_z``, ``h_seen``).
         """
-        n, h, L = self._n, self._h_n, len(self._vocab)
+        t, log = self._t, self._log
+        n, h, L = t.n, log.n, len(self._vocab)
         d: dict[str, Any] = {"version": _STATE_VERSION, "frame": self._frame,
                              "next_id": self._next_id, "app_dim": self._app_dim}
         for k, v in asdict(self.params).items():
             d[f"param.{k}"] = v
         d["vocab"] = np.array(self._vocab, dtype=str)
-        d["x"] = self._x[:n].copy()
-        d["P"] = self._P[:n].copy()
-        for j, name in enumerate(_INT_NAMES):
-            d[name] = self._iv[:n, j].copy()
-        d["exist"] = self._fv[:n, _EXIST].copy()
-        d["last_z"] = self._fv[:n, 1:5].copy()
-        d["counts"] = self._counts[:n, :L].copy()
-        d["app"] = self._app[:n].copy()
-        d["h_frame"] = self._h_frame[:h].copy()
-        d["h_id"] = self._h_id[:h].copy()
-        d["h_z"] = self._h_z[:h].copy()
-        d["h_seen"] = self._h_seen[:h].copy()
+        d["x"] = t.x[:n].copy()
+        d["P"] = t.P[:n].copy()
+        for name in _INT_FIELDS:
+            d[name] = getattr(t, name)[:n].astype(np.int64)
+        d["exist"] = t.exist[:n].copy()
+        d["last_z"] = t.last_z[:n].copy()
+        d["counts"] = t.counts[:n, :L].copy()
+        d["app"] = t.app[:n].copy()
+        d["h_frame"] = log.frame[:h].copy()
+        d["h_id"] = log.track[:h].copy()
+        d["h_z"] = log.z[:h].copy()
+        d["h_seen"] = log.seen[:h].copy()
         return d
 
     @classmethod
@@ -1068,48 +1047,47 @@ class MultiObjectTracker:
                 v = d[f"param.{f.name}"]
                 v = v.item() if isinstance(v, np.ndarray | np.generic) else v
                 kw[f.name] = type(getattr(defaults, f.name))(v)
-            t = cls(TrackerParams(**kw))
+            tr = cls(TrackerParams(**kw))
+            t = tr._t
             ids = np.asarray(d["ids"], dtype=np.int64).reshape(-1)
             n = ids.shape[0]
-            t._grow_rows(n)
-            t._x[:n] = np.asarray(d["x"], dtype=np.float64).reshape(n, 8)
-            t._P[:n] = np.asarray(d["P"], dtype=np.float64).reshape(n, 8, 8)
-            for j, name in enumerate(_INT_NAMES):
-                t._iv[:n, j] = np.asarray(d[name], dtype=np.int64).reshape(n)
-            t._fv[:n, _EXIST] = np.asarray(d["exist"], dtype=np.float64).reshape(n)
-            t._fv[:n, 1:5] = np.asarray(d["last_z"], dtype=np.float64).reshape(n, 4)
+            t.grow(n)
+            t.x[:n] = np.asarray(d["x"], dtype=np.float64).reshape(n, 8)
+            t.P[:n] = np.asarray(d["P"], dtype=np.float64).reshape(n, 8, 8)
+            for name in _INT_FIELDS:
+                col = getattr(t, name)
+                col[:n] = np.asarray(d[name], dtype=np.int64).reshape(n) != 0 if col.dtype == bool \
+                    else np.asarray(d[name], dtype=np.int64).reshape(n)
+            t.exist[:n] = np.asarray(d["exist"], dtype=np.float64).reshape(n)
+            t.last_z[:n] = np.asarray(d["last_z"], dtype=np.float64).reshape(n, 4)
             vocab = [str(w) for w in np.asarray(d["vocab"], dtype=str).reshape(-1)]
-            t._vocab = vocab
-            t._label_index = {w: i for i, w in enumerate(vocab)}
-            t._grow_vocab(len(vocab))
+            tr._vocab = vocab
+            tr._label_index = {w: i for i, w in enumerate(vocab)}
+            t.grow_labels(len(vocab))
             if vocab:
-                t._counts[:n, : len(vocab)] = np.asarray(d["counts"], dtype=np.float64).reshape(n, len(vocab))
-            t._app_dim = int(d["app_dim"])
-            t._app = np.zeros((t._x.shape[0], t._app_dim))
-            if t._app_dim:
-                t._app[:n] = np.asarray(d["app"], dtype=np.float64).reshape(n, t._app_dim)
-            t._n = n
-            t._frame = int(d["frame"])
-            t._next_id = int(d["next_id"])
+                t.counts[:n, : len(vocab)] = np.asarray(d["counts"], dtype=np.float64).reshape(n, len(vocab))
+            tr._app_dim = int(d["app_dim"])
+            t.set_appearance_dim(tr._app_dim)
+            if tr._app_dim:
+                t.app[:n] = np.asarray(d["app"], dtype=np.float64).reshape(n, tr._app_dim)
+            t.n = n
+            tr._frame = int(d["frame"])
+            tr._next_id = int(d["next_id"])
             if n and not np.all(np.diff(ids) > 0):
                 raise TrackerError("from_state: field 'ids': must be strictly increasing")
-            t._n_still = int(((t._iv[:n, _FROZEN] != 0) | (t._iv[:n, _ST] == _DORM)).sum())
+            tr._n_still = int((t.frozen[:n] | (t.status[:n] == _DORM)).sum())
             hf = np.asarray(d["h_frame"], dtype=np.int64).reshape(-1)
             h = hf.shape[0]
-            cap = max(h, 1024)
-            t._h_frame = np.zeros(cap, dtype=np.int64)
-            t._h_id = np.zeros(cap, dtype=np.int64)
-            t._h_z = np.zeros((cap, 4))
-            t._h_seen = np.zeros(cap, dtype=bool)
-            t._h_frame[:h] = hf
-            t._h_id[:h] = np.asarray(d["h_id"], dtype=np.int64).reshape(h)
-            t._h_z[:h] = np.asarray(d["h_z"], dtype=np.float64).reshape(h, 4)
-            t._h_seen[:h] = np.asarray(d["h_seen"], dtype=bool).reshape(h)
-            t._h_n = h
+            log = tr._log = HistoryLog(max(h, 1024))
+            log.frame[:h] = hf
+            log.track[:h] = np.asarray(d["h_id"], dtype=np.int64).reshape(h)
+            log.z[:h] = np.asarray(d["h_z"], dtype=np.float64).reshape(h, 4)
+            log.seen[:h] = np.asarray(d["h_seen"], dtype=bool).reshape(h)
+            log.n = h
         except KeyError as e:
             raise TrackerError(f"from_state: field {e.args[0]!r}: missing") from None
         except TrackerError:
             raise
         except (TypeError, ValueError) as e:
             raise TrackerError(f"from_state: bad value: {e}") from None
-        return t
+        return tr

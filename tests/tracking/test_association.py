@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from g2tr_belief.tracking.association import associate, iou_matrix, mahalanobis_sq, nll_cost
+from g2tr_belief.tracking.association import (
+    associate,
+    class_logp,
+    cosine_distance,
+    iou_matrix,
+    label_nll,
+    mahalanobis_sq,
+)
 
 from .conftest import random_spd
 
@@ -22,60 +29,75 @@ def test_iou_matrix_by_hand() -> None:
     np.testing.assert_array_equal(iou_matrix(np.zeros((1, 4)), np.zeros((1, 4))), [[0.0]])
 
 
-def test_nll_cost_by_hand() -> None:
-    # One track at cx=10 with S = diag(4, 9, 1, 1) (P's measured block plus R), one detection
-    # off by (2, 3, 0, 0): d2 = 1 + 1 = 2; log|S| = log 36; NLL = 0.5 (2 + log 36 + 4 log 2pi).
+def test_mahalanobis_by_hand() -> None:
+    # One track at (10, 20, 5, 5) with S = diag(4, 9, 1, 1); a detection off by (2, 3, 0, 0):
+    # d2 = 4/4 + 9/9 = 2; one exactly on it: 0.
     x = np.array([[10.0, 20.0, 5.0, 5.0, 0, 0, 0, 0]])
-    P = np.zeros((1, 8, 8))
-    P[0, :4, :4] = np.diag([3.0, 8.0, 0.5, 0.5])
-    P[0, 4:, 4:] = np.eye(4)
-    H = np.eye(4, 8)
-    R = np.diag([1.0, 1.0, 0.5, 0.5])
+    S_inv = np.linalg.inv(np.diag([4.0, 9.0, 1.0, 1.0]))[None]
     z = np.array([[12.0, 23.0, 5.0, 5.0], [10.0, 20.0, 5.0, 5.0]])
-    d2, logdet = mahalanobis_sq(x, P, H, R, z)
-    np.testing.assert_allclose(d2, [[2.0, 0.0]], rtol=0, atol=1e-14)
-    np.testing.assert_allclose(logdet, [np.log(36.0)], rtol=1e-14)
-    nll = nll_cost(x, P, H, R, z)
-    np.testing.assert_allclose(nll[0, 0], 0.5 * (2.0 + np.log(36.0) + 4 * np.log(2 * np.pi)), rtol=1e-14)
+    np.testing.assert_allclose(mahalanobis_sq(x, S_inv, z), [[2.0, 0.0]], rtol=0, atol=1e-14)
 
 
-def test_nll_cost_batched_equals_direct(rng: np.random.Generator) -> None:
+def test_mahalanobis_batched_equals_direct(rng: np.random.Generator) -> None:
     x = rng.normal(size=(5, 8)) * 20
-    P = random_spd(rng, 8, (5,))
-    R = random_spd(rng, 4, (5,))
-    H = np.eye(4, 8)
+    S = random_spd(rng, 4, (5,))
     z = rng.normal(size=(7, 4)) * 20
-    nll = nll_cost(x, P, H, R, z)
+    d2 = mahalanobis_sq(x, np.linalg.inv(S), z)
     for i in range(5):
-        S = H @ P[i] @ H.T + R[i]
         for j in range(7):
-            y = z[j] - H @ x[i]
-            ref = 0.5 * (y @ np.linalg.solve(S, y) + np.linalg.slogdet(S)[1] + 4 * np.log(2 * np.pi))
-            assert nll[i, j] == pytest.approx(ref, rel=1e-12)
+            y = z[j] - x[i, :4]
+            assert d2[i, j] == pytest.approx(y @ np.linalg.solve(S[i], y), rel=1e-12)
+
+
+def test_label_terms_closed_form() -> None:
+    # accuracy a = 0.8 over k = 10 alternatives: beta = log(a k / (1 - a)) = log 40. A track with
+    # counts (cup 3, bowl 1): p(cup) = 40^3 / (40^3 + 40) = 1600 / 1601.
+    a, k = 0.8, 10
+    beta = np.log(a * k / (1 - a))
+    logp = class_logp(np.array([[3.0, 1.0], [0.0, 0.0]]), beta)
+    np.testing.assert_allclose(np.exp(logp), [[1600 / 1601, 1 / 1601], [0.5, 0.5]], rtol=1e-14)
+    nll = label_nll(logp, np.array([0, 1]), a, (1 - a) / k)
+    pc = 1600 / 1601
+    np.testing.assert_allclose(nll[0], [-np.log(pc * a + (1 - pc) * 0.02), -np.log((1 - pc) * a + pc * 0.02)],
+                               rtol=1e-13)
+    np.testing.assert_allclose(nll[1], [-np.log(0.41)] * 2, rtol=1e-14)
+
+
+def test_cosine_distance_by_hand() -> None:
+    a = np.array([[1.0, 0.0], [0.6, 0.8]])
+    b = np.array([[0.0, 1.0], [1.0, 0.0]])
+    np.testing.assert_allclose(cosine_distance(a, b), [[1.0, 0.0], [0.2, 0.4]], rtol=0, atol=1e-15)
+
+
+def _matches(cost: np.ndarray, max_cost: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``associate``'s pairs as (K, 2) rows, and the unmatched rows and columns."""
+    r, c = associate(cost, max_cost)
+    n, m = np.shape(cost)
+    return np.stack([r, c], axis=1), np.setdiff1d(np.arange(n), r), np.setdiff1d(np.arange(m), c)
 
 
 def test_associate_global_optimum_not_greedy() -> None:
     # Greedy takes (0, 0) at cost 1 and then must pay 10 (gated) for row 1; the optimum is the
     # cross assignment, 2 + 2 = 4 < 1 + max_cost 5.
     cost = np.array([[1.0, 2.0], [2.0, 10.0]])
-    m, ur, uc = associate(cost, max_cost=5.0)
+    m, ur, uc = _matches(cost, max_cost=5.0)
     np.testing.assert_array_equal(m, [[0, 1], [1, 0]])
     assert ur.size == 0 and uc.size == 0
 
 
 def test_associate_gate_never_matches() -> None:
     cost = np.array([[1.0, np.inf, 7.0], [np.inf, np.inf, np.inf], [6.0, 0.5, 9.0]])
-    m, ur, uc = associate(cost, max_cost=5.0)
+    m, ur, uc = _matches(cost, max_cost=5.0)
     np.testing.assert_array_equal(m, [[0, 0], [2, 1]])
     np.testing.assert_array_equal(ur, [1])
     np.testing.assert_array_equal(uc, [2])
     # When matching both would need an over-gate pair, one stays unmatched.
-    m, ur, uc = associate(np.array([[1.0, 3.0], [2.0, 6.0]]), max_cost=5.0)
+    m, ur, uc = _matches(np.array([[1.0, 3.0], [2.0, 6.0]]), max_cost=5.0)
     np.testing.assert_array_equal(m, [[0, 1], [1, 0]])
-    m, ur, uc = associate(np.array([[1.0], [2.0]]), max_cost=5.0)
+    m, ur, uc = _matches(np.array([[1.0], [2.0]]), max_cost=5.0)
     np.testing.assert_array_equal(m, [[0, 0]])
     np.testing.assert_array_equal(ur, [1])
-    m, ur, uc = associate(np.zeros((0, 3)), max_cost=1.0)
+    m, ur, uc = _matches(np.zeros((0, 3)), max_cost=1.0)
     assert m.shape == (0, 2) and ur.size == 0
     np.testing.assert_array_equal(uc, [0, 1, 2])
 
@@ -88,7 +110,7 @@ def test_associate_equals_linear_sum_assignment(rng: np.random.Generator, shape:
         if trial % 3 == 0:  # near-diagonal structure: exercises the skip-the-solver path
             k = min(shape)
             c[np.arange(k), np.arange(k)] = rng.uniform(0, 0.5, size=k)
-        m, ur, uc = associate(c, max_cost=gate)
+        m, ur, uc = _matches(c, max_cost=gate)
         r, col = linear_sum_assignment(np.minimum(c, gate))
         keep = np.minimum(c, gate)[r, col] < gate
         ref = np.stack([r[keep], col[keep]], axis=1)
@@ -97,8 +119,17 @@ def test_associate_equals_linear_sum_assignment(rng: np.random.Generator, shape:
 
 
 def test_associate_rejects_nan() -> None:
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match="field 'cost'"):
         associate(np.array([[np.nan]]), 1.0)
+    with pytest.raises(ValueError, match="max_cost"):
+        associate(np.zeros((1, 1)), np.inf)
+
+
+def test_associate_leaves_the_cost_alone() -> None:
+    cost = np.array([[1.0, 9.0], [7.0, 2.0]])
+    r, c = associate(cost, max_cost=5.0)
+    np.testing.assert_array_equal(np.stack([r, c]), [[0, 1], [0, 1]])
+    np.testing.assert_array_equal(cost, [[1.0, 9.0], [7.0, 2.0]])
 
 
 def test_box_iou_plain_and_pixel_inclusive_by_hand():

@@ -1,4 +1,4 @@
-"""Kalman functions against hand-computed formulas and against filterpy."""
+"""The box Kalman filter against hand-worked steps, the matrix formulas and filterpy."""
 
 from __future__ import annotations
 
@@ -9,37 +9,45 @@ from filterpy.kalman import KalmanFilter
 from g2tr_belief.tracking.kalman import (
     box_to_z,
     cv_model,
-    measurement_cov,
+    damp_velocity_inplace,
     predict,
-    rts_smooth,
     update,
+    update_inplace,
     z_to_box,
 )
 
 from .conftest import random_spd
 
 
-def test_scalar_step_equals_textbook_formula() -> None:
-    # 1-D random walk: x=2, P=3, F=1, Q=0.5 -> prior (2, 3.5); z=4, R=1.5:
-    # S = 5, K = 0.7, x+ = 2 + 0.7 * 2 = 3.4, P+ = (1-K)^2 3.5 + K^2 1.5 = 1.05,
-    # log N(4; 2, 5) = -0.5 (4/5 + log(2 pi 5)).
-    xp, Pp = predict(np.array([2.0]), np.array([[3.0]]), np.array([[1.0]]), np.array([[0.5]]))
-    np.testing.assert_allclose(xp, [2.0], rtol=0, atol=1e-15)
-    np.testing.assert_allclose(Pp, [[3.5]], rtol=0, atol=1e-15)
-    x, P, ll = update(xp, Pp, np.array([4.0]), np.array([[1.0]]), np.array([[1.5]]))
-    np.testing.assert_allclose(x, [3.4], rtol=0, atol=1e-14)
-    np.testing.assert_allclose(P, [[1.05]], rtol=0, atol=1e-14)
-    np.testing.assert_allclose(ll, -0.5 * (4.0 / 5.0 + np.log(2 * np.pi * 5.0)), rtol=0, atol=1e-14)
+def test_decoupled_step_by_hand() -> None:
+    # Every coordinate is its own (position, velocity) pair: P0 = diag(4 pos, 1 vel), q = 2 so
+    # Q = [[1, 2], [2, 4]]; prior P- = [[4 + 1 + 1, 1 + 2], [1 + 2, 1 + 4]] = [[6, 3], [3, 5]].
+    # r = 3: S = 9, K = [2/3, 1/3]; x = (10, 1) -> prior (11, 1), z = 20, innovation 9:
+    # x+ = (17, 4); P+ = P- - K S K^T = [[2, 1], [1, 4]]; log N(20; 11, 9) = -0.5 (9 + log 18 pi).
+    _, Q, _ = cv_model(1.0, 2.0)
+    x0 = np.array([10.0] * 4 + [1.0] * 4)
+    P0 = np.diag([4.0] * 4 + [1.0] * 4)
+    xp, Pp = predict(x0, P0, Q)
+    blk = np.ix_([0, 4], [0, 4])
+    np.testing.assert_array_equal(xp, [11.0] * 4 + [1.0] * 4)
+    np.testing.assert_array_equal(Pp[blk], [[6.0, 3.0], [3.0, 5.0]])
+    x, P, ll = update(xp, Pp, np.full(4, 20.0), np.full(4, 3.0))
+    np.testing.assert_allclose(x, [17.0] * 4 + [4.0] * 4, rtol=0, atol=1e-13)
+    for i in range(4):
+        np.testing.assert_allclose(P[np.ix_([i, i + 4], [i, i + 4])], [[2.0, 1.0], [1.0, 4.0]], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(P[0, 1], 0.0, atol=0)
+    np.testing.assert_allclose(ll, 4 * -0.5 * (9.0 + np.log(18 * np.pi)), rtol=1e-14)
 
 
 def test_cv_step_equals_matrix_formula_by_hand(rng: np.random.Generator) -> None:
     F, Q, H = cv_model(dt=1.0, accel_std=(2.0, 2.0, 1.0, 1.0))
-    R = measurement_cov((3.0, 3.0, 2.0, 2.0))
+    r = np.array([3.0, 3.0, 2.0, 2.0]) ** 2
+    R = np.diag(r)
     x0 = np.array([100.0, 50.0, 40.0, 30.0, 2.0, -1.0, 0.1, 0.0])
     P0 = random_spd(rng, 8)
     z = np.array([103.0, 48.0, 41.0, 29.0])
-    xp, Pp = predict(x0, P0, F, Q)
-    x, P, ll = update(xp, Pp, z, H, R)
+    xp, Pp = predict(x0, P0, Q)
+    x, P, ll = update(xp, Pp, z, r)
     # By hand: prior, innovation, gain, Joseph covariance.
     xp_ref = F @ x0
     Pp_ref = F @ P0 @ F.T + Q
@@ -50,6 +58,7 @@ def test_cv_step_equals_matrix_formula_by_hand(rng: np.random.Generator) -> None
     P_ref = A @ Pp_ref @ A.T + K @ R @ K.T
     ll_ref = -0.5 * (y @ np.linalg.inv(S) @ y + np.log(np.linalg.det(S)) + 4 * np.log(2 * np.pi))
     np.testing.assert_allclose(xp, xp_ref, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(Pp, Pp_ref, rtol=1e-13, atol=1e-12)
     np.testing.assert_allclose(x, xp_ref + K @ y, rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(P, P_ref, rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(ll, ll_ref, rtol=1e-12)
@@ -58,43 +67,52 @@ def test_cv_step_equals_matrix_formula_by_hand(rng: np.random.Generator) -> None
     assert F[0, 4] == 1.0 and F[4, 4] == 1.0 and F[0, 0] == 1.0 and F[4, 0] == 0.0
 
 
+@pytest.mark.parametrize("dt", [2, 5])
+def test_multi_frame_predict_equals_matrix_formula(rng: np.random.Generator, dt: int) -> None:
+    F, Q, _ = cv_model(dt=float(dt), accel_std=(0.5, 0.5, 0.2, 0.2))
+    x0 = rng.normal(size=8) * 10
+    P0 = random_spd(rng, 8)
+    xp, Pp = predict(x0, P0, Q, dt=dt)
+    np.testing.assert_allclose(xp, F @ x0, rtol=1e-14, atol=1e-12)
+    np.testing.assert_allclose(Pp, F @ P0 @ F.T + Q, rtol=1e-13, atol=1e-11)
+    np.testing.assert_array_equal(Pp, Pp.T)
+
+
 @pytest.mark.parametrize("batch", [(1,), (5,), (3, 4)])
 def test_batched_equals_sequential(rng: np.random.Generator, batch: tuple[int, ...]) -> None:
-    F, Q1, H = cv_model(accel_std=(0.05, 0.05, 0.02, 0.02), scale=1.0)
     n_items = int(np.prod(batch))
     x = rng.normal(size=batch + (8,)) * 10 + 50
     P = random_spd(rng, 8, batch)
     z = rng.normal(size=batch + (4,)) * 10 + 50
     scale = rng.uniform(10, 100, size=batch)
-    F, Q, H = cv_model(accel_std=(0.05, 0.05, 0.02, 0.02), scale=scale)
-    R = measurement_cov(0.05, scale=scale)
-    xp, Pp = predict(x, P, F, Q)
-    xu, Pu, ll = update(xp, Pp, z, H, R)
+    _, Q, _ = cv_model(accel_std=(0.05, 0.05, 0.02, 0.02), scale=scale)
+    r = (scale[..., None] * 0.05) ** 2 * np.ones(4)
+    xp, Pp = predict(x, P, Q)
+    xu, Pu, ll = update(xp, Pp, z, r)
     fx, fP, fz = x.reshape(n_items, 8), P.reshape(n_items, 8, 8), z.reshape(n_items, 4)
-    fQ, fR = Q.reshape(n_items, 8, 8), R.reshape(n_items, 4, 4)
+    fQ, fr = Q.reshape(n_items, 8, 8), r.reshape(n_items, 4)
     for i in range(n_items):
-        a, b = predict(fx[i], fP[i], F, fQ[i])
-        c, d, e = update(a, b, fz[i], H, fR[i])
+        a, b = predict(fx[i], fP[i], fQ[i])
+        c, d, e = update(a, b, fz[i], fr[i])
         idx = np.unravel_index(i, batch)
         np.testing.assert_allclose(xu[idx], c, rtol=1e-13, atol=1e-11)
         np.testing.assert_allclose(Pu[idx], d, rtol=1e-13, atol=1e-11)
         np.testing.assert_allclose(ll[idx], e, rtol=1e-13)
-    assert Q1.shape == (8, 8)
 
 
 def test_update_equals_filterpy(rng: np.random.Generator) -> None:
     F, Q, H = cv_model(accel_std=(1.5, 1.5, 0.5, 0.5))
-    R = measurement_cov((2.0, 2.0, 1.0, 1.0))
+    r = np.array([2.0, 2.0, 1.0, 1.0]) ** 2
     kf = KalmanFilter(dim_x=8, dim_z=4)
-    kf.F, kf.Q, kf.H, kf.R = F.copy(), Q.copy(), H.copy(), R.copy()
+    kf.F, kf.Q, kf.H, kf.R = F.copy(), Q.copy(), H.copy(), np.diag(r)
     x = np.array([200.0, 100.0, 50.0, 40.0, 0, 0, 0, 0])
     P = np.diag([4.0, 4.0, 4.0, 4.0, 100.0, 100.0, 10.0, 10.0])
     kf.x = x[:, None].copy()
     kf.P = P.copy()
     for k in range(50):
         z = np.array([200.0 + 3 * k, 100.0 - k, 50.0, 40.0]) + rng.normal(size=4) * 2
-        x, P = predict(x, P, F, Q)
-        x, P, ll = update(x, P, z, H, R)
+        x, P = predict(x, P, Q)
+        x, P, ll = update(x, P, z, r)
         kf.predict()
         kf.update(z)
         np.testing.assert_allclose(x, kf.x[:, 0], rtol=0, atol=1e-10)
@@ -102,33 +120,32 @@ def test_update_equals_filterpy(rng: np.random.Generator) -> None:
         np.testing.assert_allclose(ll, kf.log_likelihood, rtol=0, atol=1e-10)
 
 
-def test_rts_matches_filterpy(rng: np.random.Generator) -> None:
-    F, Q, H = cv_model(accel_std=(1.0, 1.0, 0.3, 0.3))
-    R = measurement_cov((3.0, 3.0, 1.0, 1.0))
-    T = 40
-    x = np.array([10.0, 20.0, 30.0, 30.0, 1.0, 0.5, 0.0, 0.0])
-    P = np.eye(8) * 25.0
-    xs, Ps = np.empty((T, 8)), np.empty((T, 8, 8))
-    for k in range(T):
-        x, P = predict(x, P, F, Q)
-        z = np.array([10 + k, 20 + 0.5 * k, 30.0, 30.0]) + rng.normal(size=4) * 3
-        x, P, _ = update(x, P, z, H, R)
-        xs[k], Ps[k] = x, P
-    kf = KalmanFilter(dim_x=8, dim_z=4)
-    kf.F, kf.Q = F, Q
-    xr, Pr, _, _ = kf.rts_smoother(xs.copy(), Ps.copy())
-    xsm, Psm = rts_smooth(xs, Ps, F, Q)
-    np.testing.assert_allclose(xsm, xr, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(Psm, Pr, rtol=0, atol=1e-9)
-    # The last step is the filtered estimate; smoothing shrinks every earlier variance.
-    np.testing.assert_array_equal(xsm[-1], xs[-1])
-    assert np.all(np.diagonal(Psm[:-1], axis1=1, axis2=2) <= np.diagonal(Ps[:-1], axis1=1, axis2=2) + 1e-12)
-    # Batched over two independent chains equals each chain alone.
-    xs2 = np.stack([xs, xs + 5.0], axis=1)
-    Ps2 = np.stack([Ps, Ps], axis=1)
-    xb, Pb = rts_smooth(xs2, Ps2, F, Q)
-    np.testing.assert_allclose(xb[:, 0], xsm, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(Pb[:, 1], Psm, rtol=0, atol=1e-12)
+def test_inactive_rows_are_left_alone(rng: np.random.Generator) -> None:
+    # The tracker updates every row in one call with the gain of unmatched rows zeroed.
+    x = rng.normal(size=(3, 8)) * 10
+    P = random_spd(rng, 8, (3,))
+    z = rng.normal(size=(3, 4)) * 10
+    r = np.full((3, 4), 2.0, dtype=np.float64)
+    S_inv = np.linalg.inv(P[:, :4, :4] + np.eye(4) * 2.0).astype(np.float64)
+    x1, P1 = x.copy(), P.copy()
+    update_inplace(x1, P1, z, S_inv, r, active=np.array([1.0, 0.0, 1.0]))
+    np.testing.assert_array_equal(x1[1], x[1])
+    np.testing.assert_allclose(P1[1], P[1], rtol=1e-15, atol=0)
+    xr, Pr, _ = update(x[[0, 2]], P[[0, 2]], z[[0, 2]], r[[0, 2]])
+    np.testing.assert_allclose(x1[[0, 2]], xr, rtol=1e-13, atol=1e-11)
+    np.testing.assert_allclose(P1[[0, 2]], Pr, rtol=1e-13, atol=1e-11)
+
+
+def test_velocity_damping_is_D_P_D(rng: np.random.Generator) -> None:
+    x = rng.normal(size=(2, 8))
+    P = random_spd(rng, 8, (2,))
+    D = np.diag([1.0] * 4 + [0.5] * 4)
+    x1, P1 = x.copy(), P.copy()
+    damp_velocity_inplace(x1, P1, np.array([1]), 0.5)
+    np.testing.assert_array_equal(x1[0], x[0])
+    np.testing.assert_array_equal(P1[0], P[0])
+    np.testing.assert_allclose(x1[1], D @ x[1], rtol=0, atol=0)
+    np.testing.assert_allclose(P1[1], D @ P[1] @ D, rtol=1e-15, atol=0)
 
 
 def test_box_z_round_trip() -> None:
@@ -147,3 +164,5 @@ def test_invalid_inputs_raise_value_error() -> None:
         cv_model(accel_std=-1.0)
     with pytest.raises(ValueError, match="boxes"):
         box_to_z(np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="trailing shape"):
+        predict(np.zeros(7), np.eye(8), np.eye(8))

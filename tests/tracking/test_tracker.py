@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from g2tr_belief.tracking import (
     TrackerError,
     TrackerParams,
     TrackStatus,
+    box_to_z,
     cv_model,
     predict,
     update,
@@ -22,6 +24,11 @@ from g2tr_belief.tracking import (
 
 def box(cx: float, cy: float, w: float = 40.0, h: float = 40.0) -> list[float]:
     return [cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2]
+
+
+def _xy(rng: np.random.Generator, hi: float) -> tuple[float, float]:
+    x, y = rng.uniform(0, hi, 2)
+    return float(x), float(y)
 
 
 def step_boxes(t: MultiObjectTracker, frame: int, boxes: list[list[float]], **kw) -> StepResult:
@@ -62,7 +69,9 @@ def test_hidden_object_reappearing_in_place_gets_old_id(speed: float) -> None:
     assert dormant_at == 19 + p.max_coast + 1
     assert t.status.tolist() == [TrackStatus.DORMANT]
     # Dormant: frozen at the last box estimated from a detection.
-    np.testing.assert_allclose(t.boxes_at_current()[0], t.box_at(tid, 19), atol=1e-9)
+    b19 = t.box_at(tid, 19)
+    assert b19 is not None
+    np.testing.assert_allclose(t.boxes_at_current()[0], b19, atol=1e-9)
     r = step_boxes(t, 50, [box(last_cx + 3, 201)])
     assert r.det_track.tolist() == [tid]
     assert r.reacquired.tolist() == [tid]
@@ -90,10 +99,10 @@ def test_clutter_dies(rng: np.random.Generator) -> None:
 def test_permuting_detections_gives_same_ids(rng: np.random.Generator) -> None:
     frames = []
     for f in range(80):
-        dets = [box(100 + 3 * f, 100 + 2 * f), box(500 - 3 * f, 120 + 2 * f), box(300, 300 + f, 60, 30)]
-        dets = np.array(dets) + rng.normal(0, 1.5, (3, 4))
+        true = [box(100 + 3 * f, 100 + 2 * f), box(500 - 3 * f, 120 + 2 * f), box(300, 300 + f, 60, 30)]
+        dets = np.array(true) + rng.normal(0, 1.5, (3, 4))
         keep = rng.random(3) < 0.85
-        clutter = np.array([box(*rng.uniform(0, 600, 2), 25, 25) for _ in range(rng.poisson(1.0))])
+        clutter = np.array([box(*_xy(rng, 600), 25, 25) for _ in range(rng.poisson(1.0))])
         frames.append(np.concatenate([dets[keep], clutter.reshape(-1, 4)]))
     t1, t2 = MultiObjectTracker(), MultiObjectTracker()
     for f, d in enumerate(frames):
@@ -130,26 +139,45 @@ def test_run_ids_keep_a_run_on_its_track() -> None:
     assert t.run_of(new) == 7 and t.run_of(a) == -1
 
 
-def test_tracker_update_equals_kalman_functions() -> None:
+def test_tracker_runs_the_kalman_functions_bit_for_bit() -> None:
+    # The tracker's filter is kalman.predict/update: same numbers to the last bit, over a step of
+    # one frame and one of three (a gap). Q and R scale with s^2 = w h of the estimate before the
+    # predict; with detections present the predict leaves symmetrising to the Joseph update.
     p = TrackerParams()
     t = MultiObjectTracker(p)
-    z0 = np.array([200.0, 150.0, 40.0, 90.0])
     t.step(0, np.array([[180.0, 105.0, 220.0, 195.0]]), np.array([0.9]))
     tid = int(t.track_ids[0])
     x, P = t.state_of(tid)
-    s = math.sqrt(40.0 * 90.0)
-    np.testing.assert_array_equal(x, np.concatenate([z0, np.zeros(4)]))
-    np.testing.assert_allclose(np.diag(P), s * s * np.array([0.1] * 8) ** 2, rtol=1e-14)
-    det = np.array([[183.0, 104.0, 224.0, 196.0]])
-    t.step(1, det, np.array([0.9]))
-    F, Q, H = cv_model(1.0, (p.accel_std_pos, p.accel_std_pos, p.accel_std_size, p.accel_std_size), scale=s)
-    xp, Pp = predict(x, P, F, Q)
-    R = np.diag((s * np.array([p.meas_std_pos, p.meas_std_pos, p.meas_std_size, p.meas_std_size])) ** 2)
-    z = np.array([203.5, 150.0, 41.0, 92.0])
-    xr, Pr, _ = update(xp, Pp, z, H, R)
-    x1, P1 = t.state_of(tid)
-    np.testing.assert_allclose(x1, xr, rtol=1e-13, atol=1e-10)
-    np.testing.assert_allclose(P1, Pr, rtol=1e-12, atol=1e-10)
+    np.testing.assert_array_equal(x, [200.0, 150.0, 40.0, 90.0, 0, 0, 0, 0])
+    np.testing.assert_allclose(np.diag(P), 40.0 * 90.0 * np.array([0.1] * 8) ** 2, rtol=1e-14)
+    accel = (p.accel_std_pos, p.accel_std_pos, p.accel_std_size, p.accel_std_size)
+    r_unit = np.array([p.meas_std_pos, p.meas_std_pos, p.meas_std_size, p.meas_std_size]) ** 2
+    for frame, det in ((1, [183.0, 104.0, 224.0, 196.0]), (4, [190.0, 101.0, 231.0, 194.0])):
+        dt = frame - t.frame
+        t.step(frame, np.array([det]), np.array([0.9]))
+        s2 = x[2] * x[3]
+        xp, Pp = predict(x, P, s2 * cv_model(float(dt), accel).Q, dt=dt, symmetrise=False)
+        xr, Pr, _ = update(xp, Pp, box_to_z(np.array(det)), s2 * r_unit)
+        x, P = t.state_of(tid)
+        np.testing.assert_array_equal(x, xr)
+        np.testing.assert_array_equal(P, Pr)
+
+
+def test_checkpoint_written_before_the_roles_refactor_loads() -> None:
+    # tests/tracking/data/tracker_state_v1.json: to_state() of the tracker of commit 69d42c9
+    # (one integer table per track then), and what that tracker did in the 20 frames after.
+    d = json.loads((Path(__file__).parent / "data" / "tracker_state_v1.json").read_text())
+    t = MultiObjectTracker.from_state(d["state"])
+    for k, v in t.to_state().items():
+        np.testing.assert_array_equal(np.asarray(v), np.asarray(d["state"][k]), err_msg=k)
+    assert t.frozen.sum() == 1
+    for a in d["after"]:
+        r = t.step(a["frame"], np.array(a["boxes"]), np.array(a["scores"]), labels=a["labels"],
+                   appearance=np.array(a["appearance"]), run_ids=np.array(a["run_ids"]))
+        assert r.det_track.tolist() == a["det_track"]
+    assert t.track_ids.tolist() == d["final"]["track_ids"]
+    assert t.status.tolist() == d["final"]["status"]
+    np.testing.assert_array_equal(t.boxes_at_current(), d["final"]["boxes"])
 
 
 def test_lifecycle_confirmation_and_history() -> None:
@@ -185,7 +213,9 @@ def test_set_box_freezes_and_release() -> None:
         r = step_boxes(t, f, [cup_box.tolist()])
         assert r.det_track.tolist() == [cup]
         t.set_box(ball, t.boxes_at_current()[1])
-    np.testing.assert_allclose(t.box_at(ball, 39), t.boxes_at_current()[1])
+    b39 = t.box_at(ball, 39)
+    assert b39 is not None
+    np.testing.assert_allclose(b39, t.boxes_at_current()[1])
     assert t.status[0] != TrackStatus.TENTATIVE
     t.release(ball)
     assert t.frozen.tolist() == [False, False]
@@ -219,7 +249,9 @@ def test_class_and_appearance_decide_between_equal_boxes() -> None:
         r = t.step(f, np.array([box(100, 100), box(150, 100)]), np.array([0.9, 0.9]),
                    labels=["cup", "ball"], appearance=np.stack([red, blue]))
     cup, ball = (int(i) for i in r.det_track)
-    np.testing.assert_allclose(t.appearance(cup), red)
+    a_cup = t.appearance(cup)
+    assert a_cup is not None
+    np.testing.assert_allclose(a_cup, red)
     # Both hide; they reappear swapped in place: class and colour follow the objects.
     for f in range(6, 30):
         t.step(f, np.zeros((0, 4)), np.zeros(0))
@@ -241,7 +273,7 @@ def _stream(rng: np.random.Generator, frames: int) -> list[tuple[np.ndarray, np.
             keep[0] = False
         b = np.array([box(x, y) for x, y in pos]) + rng.normal(0, 1.0, (3, 4))
         k = rng.poisson(0.5)
-        c = np.array([box(*rng.uniform(0, 500, 2), 20, 20) for _ in range(k)]).reshape(-1, 4)
+        c = np.array([box(*_xy(rng, 500), 20, 20) for _ in range(k)]).reshape(-1, 4)
         boxes = np.concatenate([b[keep], c])
         labels = [n for n, kk in zip(names, keep, strict=True) if kk] + ["cup"] * k
         app = np.concatenate([cols[keep] + 0.05, np.full((k, 3), 0.3)])
