@@ -445,23 +445,16 @@ class MultiObjectTracker:
         seen_mask = np.zeros(t.n, dtype=bool)
         seen_mask[rows] = True
         went_dormant, dead_rows = self._miss(frame, seen_mask, still)
-        unseen, died = self._delete(dead_rows, seen_mask)
-        if dead_rows.size:
-            keep = np.ones(seen_mask.shape[0], dtype=bool)
-            keep[dead_rows] = False
-            seen_mask = seen_mask[keep]
-            still = None if still is None else still[keep]
+        unseen, died, seen_mask, still = self._delete(dead_rows, seen_mask, still)
         det_track = np.full(M, -1, dtype=np.int64)
         det_track[cols] = ids_r
-        born = _EMPTY_I
         cand = self._birth_candidates(dets, cols)
-        if cand.size:
-            born = self._initiate(frame, dets, cand)
-            det_track[cand] = born
-            if dets.runs is not None and (dets.runs[cand] >= 0).any():
-                rows_b = np.arange(t.n - cand.size, t.n)
-                switches = tuple(sorted(switches + self._bind_runs(frame, rows_b, dets.runs[cand]),
-                                        key=lambda w: (w.run_id, w.to_track)))
+        born = self._initiate(frame, dets, cand) if cand.size else _EMPTY_I
+        det_track[cand] = born
+        if born.size and dets.runs is not None and (dets.runs[cand] >= 0).any():
+            rows_b = np.arange(t.n - cand.size, t.n)
+            switches = tuple(sorted(switches + self._bind_runs(frame, rows_b, dets.runs[cand]),
+                                    key=lambda w: (w.run_id, w.to_track)))
         self._record(frame, seen_mask, still, born.size)
         seen = ids_r if not born.size else np.concatenate([ids_r, born])
         return StepResult(frame=frame, det_track=det_track, seen=seen, unseen=unseen, born=born,
@@ -687,20 +680,22 @@ class MultiObjectTracker:
             went_dormant = t.ids[dr]
         return went_dormant, (rows[dead] if dead.any() else _EMPTY_I)
 
-    def _delete(self, dead_rows: IntArray, seen_mask: BoolArray) -> tuple[IntArray, IntArray]:
-        """Remove ``dead_rows``. Returns the ids of the surviving unmatched rows and of the dead."""
+    def _delete(self, dead_rows: IntArray, seen_mask: BoolArray,
+                still: BoolArray | None) -> tuple[IntArray, IntArray, BoolArray, BoolArray | None]:
+        """Remove ``dead_rows``. Returns the ids of the surviving unmatched rows and of the dead,
+        and ``seen_mask`` and ``still`` (n,) without the dead rows."""
         t = self._t
         n = t.n
         unm = ~seen_mask
         if not dead_rows.size:
-            return t.ids[:n][unm], _EMPTY_I
+            return t.ids[:n][unm], _EMPTY_I, seen_mask, still
         died = t.ids[dead_rows]
         unm[dead_rows] = False
         unseen = t.ids[:n][unm]
         keep = np.ones(n, dtype=bool)
         keep[dead_rows] = False
         t.compact(keep)
-        return unseen, died
+        return unseen, died, seen_mask[keep], (None if still is None else still[keep])
 
     def _birth_candidates(self, dets: _Detections, cols: IntArray) -> IntArray:
         """Unmatched detections strong enough to start a track, in a canonical (detection-order
