@@ -45,16 +45,22 @@ from pathlib import Path
 from typing import Any
 
 from g2tr_belief.atomic import atomic_write_text
+from g2tr_belief.versioned import load_versioned
 
 __all__ = ["BatchError", "Job", "JobRecord", "load_jobs", "read_results", "run_batch",
            "job_dir", "atomic_write_text", "ground_job", "stream_log", "main", "RESULTS_FORMAT"]
 
-RESULTS_FORMAT = "g2tr-batch-results/1"
+RESULTS_FAMILY, RESULTS_VERSION = "g2tr-batch-results", 1
+RESULTS_FORMAT = f"{RESULTS_FAMILY}/{RESULTS_VERSION}"
 _ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,199}")
 
 
 class BatchError(ValueError):
     """A bad jobs file, results file or job id: the file, the line or field, and why."""
+
+
+def _results_error(reason: str, file: str | None, path: str | None) -> BatchError:
+    return BatchError(f"{file}: {f'field {path!r}: ' if path else ''}{reason}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,12 +159,7 @@ def read_results(path: str | os.PathLike[str]) -> dict[str, JobRecord]:
     p = Path(path)
     if not p.exists():
         return {}
-    try:
-        d = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, ValueError, RecursionError) as e:
-        raise BatchError(f"{p}: cannot read results: {e}") from None
-    if not isinstance(d, dict) or d.get("format") != RESULTS_FORMAT:
-        raise BatchError(f"{p}: field 'format': not a {RESULTS_FORMAT} file")
+    d = load_versioned(p, RESULTS_FAMILY, RESULTS_VERSION, error=_results_error).data
     out: dict[str, JobRecord] = {}
     for i, j in enumerate(d.get("jobs", [])):
         try:
@@ -233,15 +234,16 @@ def run_batch(jobs: Sequence[Job], fn: Callable[[Mapping[str, Any]], Any],
 def ground_job(params: Mapping[str, Any]) -> dict[str, Any]:
     """Ground one instruction on one observation log: ``{"log": PATH, "instruction": TEXT,
     "method": "belief", "lenient": false}`` -> the ``g2tr ground --json`` object."""
-    from g2tr_belief.cli import _method  # the CLI's method registry
     from g2tr_belief.observations import read_log
     from g2tr_belief.query import parse_instruction
+
+    from .registry import get_method
 
     for key in ("log", "instruction"):
         if not isinstance(params.get(key), str):
             raise BatchError(f"field 'params.{key}': expected a string")
     log = read_log(params["log"], lenient=bool(params.get("lenient", False)))
-    out = _method(str(params.get("method", "belief")))(log, parse_instruction(
+    out = get_method(str(params.get("method", "belief")))(log, parse_instruction(
         params["instruction"]), video_path=params.get("video"))
     out.setdefault("dropped_records", len(log.dropped))
     return dict(out)

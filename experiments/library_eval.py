@@ -85,7 +85,7 @@ def evaluate(scene_dirs: Sequence[Path], sources: Sequence[str], seeds: int,
              methods: Sequence[str] = ("belief", "g2tr"), progress: bool = True
              ) -> list[QueryResult]:
     """Answer every query of every scene with every source, seed and method."""
-    from experiments.methods import get_method
+    from experiments.registry import get_method
     from g2tr_belief import Belief
     from g2tr_belief.observations import read_log
     from g2tr_belief.query import parse_instruction

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from g2tr_belief.belief import Belief
 from g2tr_belief.observations import read_log
+from g2tr_belief.versioned import load_versioned
 from g2tr_belief.viz.overlay import OverlayRenderer, write_overlay
 from g2tr_belief.viz.plots import plot_containment, plot_event_time, plot_identity
 from g2tr_belief.viz.progress import progress
@@ -43,7 +44,8 @@ from g2tr_belief.viz.video import video_codec
 __all__ = ["RUN_FORMAT", "RunError", "load_run", "save_run", "build_run_report", "build_index",
            "report_main", "find_runs"]
 
-RUN_FORMAT = "g2tr-run/1"
+RUN_FAMILY, RUN_VERSION = "g2tr-run", 1
+RUN_FORMAT = f"{RUN_FAMILY}/{RUN_VERSION}"
 
 
 class RunError(ValueError):
@@ -51,6 +53,10 @@ class RunError(ValueError):
 
     def __init__(self, reason: str, *, file: str | os.PathLike[str], path: str = "") -> None:
         super().__init__(f"{file}: {path + ': ' if path else ''}{reason}")
+
+
+def _run_error(reason: str, file: str | None, path: str | None) -> RunError:
+    return RunError(f"field {path!r}: {reason}" if path else reason, file=file or "<run>")
 
 
 def _need(d: Mapping[str, Any], key: str, typ: type | tuple[type, ...], file: Path,
@@ -73,17 +79,7 @@ def load_run(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
     RunError : naming the file, the JSON path and the field.
     """
     f = Path(run_dir) / "run.json"
-    try:
-        d = json.loads(f.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise RunError(f"cannot read: {e.strerror or e}", file=f) from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise RunError(f"not JSON: {e}", file=f) from None
-    if not isinstance(d, dict):
-        raise RunError("expected a JSON object", file=f)
-    if d.get("format") != RUN_FORMAT:
-        raise RunError(f"field 'format': expected {RUN_FORMAT!r}, got {d.get('format')!r}",
-                       file=f)
+    d = dict(load_versioned(f, RUN_FAMILY, RUN_VERSION, error=_run_error).data)
     _need(d, "name", str, f, "$")
     if d.get("video") is not None and not isinstance(d["video"], str):
         raise RunError("field 'video': expected a relative path or null", file=f, path="$")

@@ -44,7 +44,7 @@ def _jobs(truths: Sequence[Any], seeds: int) -> list[tuple[int, int, int]]:
 def _run_job(truth: Any, ti: int, qi: int, s: int, parser: str,
              misspecification: float = 0.0) -> dict[str, Any]:
     from experiments.methods.g2tr import ground, ground_dtvg
-    from models.calibrate import iou_inclusive
+    from g2tr_belief.geometry import box_iou_inclusive as iou_inclusive
     from models.engine_cards import engine_cards
     from models.oracle import video_info
     from models.simulated import SimulatedConfig, model_time_s, simulated_records
@@ -121,7 +121,7 @@ def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = None,
     """Run the study; see the module docstring. ``scheduler``: a dask scheduler address, or
     ``"local"`` for a local two-worker cluster (needs ``dask[distributed]``); in-process when
     ``None``."""
-    from models.calibrate import like_paper_truths
+    from experiments.calibrate import like_paper_truths
 
     t0 = time.perf_counter()
     truths = like_paper_truths(pairs, corpus_seed)

@@ -29,14 +29,16 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def box_centre(b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Centres ``(..., 2)`` of boxes ``(..., 4)``, px."""
+def box_centre(b: ArrayLike) -> NDArray[np.float64]:
+    """Centres ``(..., 2)`` of boxes ``(..., 4)`` (an array, or one box as a list/tuple), px."""
+    b = np.asarray(b, dtype=np.float64)
     return np.stack([(b[..., 0] + b[..., 2]) / 2, (b[..., 1] + b[..., 3]) / 2], axis=-1)
 
 
-def box_size(b: NDArray[np.float64]) -> NDArray[np.float64]:
+def box_size(b: ArrayLike) -> NDArray[np.float64]:
     """Sizes ``(..., 2)`` (w, h) of boxes ``(..., 4)``, at least 1e-3 px (a filtered box of a
     tiny detection can cross over)."""
+    b = np.asarray(b, dtype=np.float64)
     return np.maximum(np.stack([b[..., 2] - b[..., 0], b[..., 3] - b[..., 1]], axis=-1), 1e-3)
 
 

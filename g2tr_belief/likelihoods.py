@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
 
+from .cards import CardError, build, count, number, probability
 from .versioned import check_format, read_json
 
 __all__ = [
@@ -48,15 +49,6 @@ __all__ = [
 CARDS_FORMAT = "g2tr-cards/1"  # optional "format" key of a card file
 
 
-class CardError(ValueError):
-    """A bad noise card: which file, which JSON path, and why."""
-
-    def __init__(self, reason: str, *, file: str | None = None, path: str | None = None) -> None:
-        self.reason, self.file, self.path = reason, file, path
-        where = file or "<card>"
-        super().__init__(f"{where}: {path + ': ' if path else ''}{reason}")
-
-
 def _card_error(reason: str, file: str | None, path: str | None) -> CardError:
     return CardError(reason, file=file, path=path)
 
@@ -66,8 +58,8 @@ class EventTimeCard:
     """An event localizer: answers are ``N(true, sigma_s)`` with prob. ``1 - outlier_p``, else
     uniform over the video."""
 
-    sigma_s: float = 1.0
-    outlier_p: float = 0.25
+    sigma_s: float = number(1.0)
+    outlier_p: float = probability(0.25)
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,78 +67,47 @@ class ChoiceCard:
     """A visual-prompt chooser: picks the target's option with prob. ``accuracy``, else one of the
     others uniformly."""
 
-    accuracy: float = 0.8
+    accuracy: float = probability(0.8)
 
 
 @dataclass(frozen=True, slots=True)
 class ClassCard:
     """A class answerer: says the target's class with prob. ``accuracy``, else another word."""
 
-    accuracy: float = 0.85
-    n_alternatives: int = 15
+    accuracy: float = probability(0.85)
+    n_alternatives: int = count(15)
 
 
 @dataclass(frozen=True, slots=True)
 class DetectorCard:
     """A detector or phrase grounder."""
 
-    p_detect: float = 0.9
-    clutter_per_frame: float = 0.2
-    box_sigma_px: float = 4.0
-    label_accuracy: float = 0.9
-    n_labels: int = 15
-    referring_accuracy: float = 0.5  # a referring expression's top box is the object meant
+    p_detect: float = probability(0.9)
+    clutter_per_frame: float = number(0.2)
+    box_sigma_px: float = number(4.0)
+    label_accuracy: float = probability(0.9)
+    n_labels: int = count(15)
+    referring_accuracy: float = probability(0.5)  # a referring expression's top box is meant
 
 
 @dataclass(frozen=True, slots=True)
 class TrackerCard:
     """A single-object tracker run: per frame, lost with ``p_lost``, jumps with ``p_switch``."""
 
-    p_lost: float = 0.02
-    p_switch: float = 0.01
+    p_lost: float = probability(0.02)
+    p_switch: float = probability(0.01)
 
 
 @dataclass(frozen=True, slots=True)
 class OccluderCard:
     """A VLM naming the occluder of a lost object."""
 
-    accuracy: float = 0.75
+    accuracy: float = probability(0.75)
 
 
 _SECTIONS: dict[str, type] = {"event_time": EventTimeCard, "choice": ChoiceCard,
                               "class": ClassCard, "detector": DetectorCard,
                               "tracker": TrackerCard, "occluder": OccluderCard}
-
-
-def _build(cls: type, d: Any, base: Any, file: str | None, path: str) -> Any:
-    if not isinstance(d, Mapping):
-        raise CardError("expected an object", file=file, path=path)
-    names = {f.name: f for f in fields(cls)}
-    kw: dict[str, Any] = {}
-    for k, v in d.items():
-        if k in ("source", "note", "notes"):
-            continue
-        if k not in names:
-            raise CardError(f"unknown parameter (known: {', '.join(names)})", file=file,
-                            path=f"{path}.{k}")
-        if isinstance(v, Mapping) and "value" in v:  # {"value": x, "source": "..."} form
-            v = v["value"]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise CardError(f"expected a finite number, got {v!r}", file=file, path=f"{path}.{k}")
-        if v < 0:
-            raise CardError(f"expected a non-negative number, got {v!r}", file=file,
-                            path=f"{path}.{k}")
-        if (k.startswith("p_") or k.endswith("accuracy") or k == "outlier_p") and v > 1:
-            raise CardError(f"expected a probability in [0, 1], got {v!r}", file=file,
-                            path=f"{path}.{k}")
-        if names[k].type in ("int", int):
-            if float(v) != int(v) or v < 1:
-                raise CardError(f"expected a whole number >= 1, got {v!r}", file=file,
-                                path=f"{path}.{k}")
-            kw[k] = int(v)
-        else:
-            kw[k] = float(v)
-    return replace(base, **kw)
 
 
 @dataclass(frozen=True, slots=True)
@@ -166,8 +127,8 @@ class Cards:
         attr = "class_" if kind == "class" else kind
         base = getattr(self, attr)
         over = self.sources.get(source, {}).get(kind)
-        return base if over is None else _build(type(base), over, base, None,
-                                                f"sources.{source}.{kind}")
+        return base if over is None else build(type(base), over, base,
+                                               path=f"sources.{source}.{kind}")
 
     @classmethod
     def from_dict(cls, d: Any, *, file: str | None = None) -> Cards:
@@ -179,7 +140,7 @@ class Cards:
         for k, v in d.items():
             if k in _SECTIONS:
                 attr = "class_" if k == "class" else k
-                kw[attr] = _build(_SECTIONS[k], v, _SECTIONS[k](), file, k)
+                kw[attr] = build(_SECTIONS[k], v, file=file, path=k)
             elif k == "sources":
                 if not isinstance(v, Mapping):
                     raise CardError("expected an object", file=file, path="sources")
@@ -190,7 +151,7 @@ class Cards:
                         if kk not in _SECTIONS:
                             raise CardError("unknown section", file=file,
                                             path=f"sources.{s}.{kk}")
-                        _build(_SECTIONS[kk], vv, _SECTIONS[kk](), file, f"sources.{s}.{kk}")
+                        build(_SECTIONS[kk], vv, file=file, path=f"sources.{s}.{kk}")
                 kw["sources"] = {s: dict(sec) for s, sec in v.items()}
             elif k in ("format", "model", "note", "notes", "name"):
                 continue

@@ -19,9 +19,9 @@ import numpy as np
 
 from g2tr_belief.observations import write_log
 
-from .sources import SOURCES, SourceError, get_source, records_for
+from .sources import SOURCES, Source, SourceError, get_source, records_for
 
-__all__ = ["observe", "log_path", "SOURCES", "SourceError", "get_source", "records_for"]
+__all__ = ["observe", "log_path", "Source", "SOURCES", "SourceError", "get_source", "records_for"]
 
 
 def log_path(scene_dir: str | Path, source: str, query_index: int) -> Path:
@@ -30,7 +30,7 @@ def log_path(scene_dir: str | Path, source: str, query_index: int) -> Path:
 
 
 def observe(scene_dir: str | Path, source: str, query_index: int,
-            rng: np.random.Generator | None = None) -> Path:
+            rng: np.random.Generator | None = None, fn: Source | None = None) -> Path:
     """Observe a rendered scene folder with ``source`` for query ``query_index`` and write the log.
 
     Parameters
@@ -39,13 +39,15 @@ def observe(scene_dir: str | Path, source: str, query_index: int,
     source : ``"oracle"``, ``"simulated"`` or ``"opencv"``.
     query_index : which query of the scene.
     rng : the only randomness; ``numpy.random.default_rng(0)`` when ``None``.
+    fn : the source function (from ``experiments.registry``, which also knows third parties'
+        sources); the built-in called ``source`` when ``None``.
 
     Returns
     -------
     the path of the log written.
     """
     gen = rng if rng is not None else np.random.default_rng(0)
-    video, records = records_for(scene_dir, source, query_index, gen)
+    video, records = records_for(scene_dir, source, query_index, gen, fn)
     out = log_path(scene_dir, source, query_index)
     write_log(out, video, records)
     return out

@@ -10,16 +10,18 @@ Every parameter carries its ``value`` and its ``source``: the figure of the pape
 the authors' code) it comes from, ``calibrated: ...`` for values fitted so that the faithful
 pipeline lands on the paper's table, or the word ``assumed``. The loader checks the names, types
 and ranges against the dataclass of the card's role and raises :class:`NoiseCardError` naming the
-file and the JSON path.
+file and the JSON path. The typed-card machinery (declared ranges, ``{"value", "source"}``
+entries, errors naming file and path) is the engine's, :mod:`g2tr_belief.cards`, the same the
+likelihood cards are built with; this module keeps the card kinds and the files.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
+from g2tr_belief.cards import count, number, parameters, probability, read_params
 from g2tr_belief.versioned import check_format, read_json
 
 __all__ = ["NoiseCardError", "EventLocalizerCard", "VLMCard", "GrounderCard", "TrackerCard",
@@ -43,10 +45,6 @@ def _card_error(reason: str, file: str | None, path: str | None) -> NoiseCardErr
     return NoiseCardError(reason, file=file, path=path)
 
 
-def _p(lo: float = 0.0, hi: float = 1.0) -> dict[str, float]:
-    return {"lo": lo, "hi": hi}
-
-
 @dataclass(frozen=True, slots=True)
 class _Card:
     """Base: ``model``, ``source`` (the log's source name) and the parameters' provenance."""
@@ -55,11 +53,9 @@ class _Card:
     source: str
     provenance: dict[str, str]
     role: ClassVar[str] = ""
-    ranges: ClassVar[dict[str, dict[str, float]]] = {}
 
     def param_names(self) -> tuple[str, ...]:
-        return tuple(f.name for f in fields(self) if f.name not in ("model", "source",
-                                                                     "provenance"))
+        return parameters(type(self))
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,28 +69,22 @@ class EventLocalizerCard(_Card):
     seconds (the pipeline keeps the first integer of the reply).
     """
 
-    latency_s: float
-    latency_cv: float
-    base_err: float
-    mh_err: float
-    mi_err: float
-    sc_err: float
-    p_other_event: float
-    jitter_s: float
-    off_sigma_s: float
-    min_off_s: float
-    describe_accuracy: float
-    describe_mh_penalty: float
-    describe_mi_penalty: float
-    describe_po_penalty: float
-    describe_latency_s: float
+    latency_s: float = number(lo=0, hi=1e4)
+    latency_cv: float = number(lo=0, hi=5)
+    base_err: float = probability()
+    mh_err: float = probability()
+    mi_err: float = probability()
+    sc_err: float = probability()
+    p_other_event: float = probability()
+    jitter_s: float = number(lo=0, hi=60)
+    off_sigma_s: float = number(lo=0, hi=60)
+    min_off_s: float = number(lo=0, hi=60)
+    describe_accuracy: float = probability()
+    describe_mh_penalty: float = probability()
+    describe_mi_penalty: float = probability()
+    describe_po_penalty: float = probability()
+    describe_latency_s: float = number(lo=0, hi=1e4)
     role: ClassVar[str] = "event localizer"
-    ranges: ClassVar[dict[str, dict[str, float]]] = {
-        "latency_s": _p(0, 1e4), "latency_cv": _p(0, 5), "base_err": _p(), "mh_err": _p(),
-        "mi_err": _p(), "sc_err": _p(), "p_other_event": _p(), "jitter_s": _p(0, 60),
-        "off_sigma_s": _p(0, 60), "min_off_s": _p(0, 60), "describe_accuracy": _p(),
-        "describe_mh_penalty": _p(), "describe_mi_penalty": _p(), "describe_po_penalty": _p(),
-        "describe_latency_s": _p(0, 1e4)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,29 +92,22 @@ class VLMCard(_Card):
     """The VLM answering the class question, the visual-prompt choice and the occluder re-prompt
     (GPT-4o). Latencies in s."""
 
-    parse_latency_s: float
-    class_latency_s: float
-    choice_latency_s: float
-    occluder_latency_s: float
-    latency_cv: float
-    class_word_prior: float
-    class_accuracy: float
-    class_confuse_p: float
-    class_punct_p: float
-    choice_accuracy_ss: float
-    choice_accuracy_sc: float
-    choice_lookalike_p: float
-    choice_no_present: float
-    choice_no_absent: float
-    occluder_accuracy: float
+    parse_latency_s: float = number(lo=0, hi=1e4)
+    class_latency_s: float = number(lo=0, hi=1e4)
+    choice_latency_s: float = number(lo=0, hi=1e4)
+    occluder_latency_s: float = number(lo=0, hi=1e4)
+    latency_cv: float = number(lo=0, hi=5)
+    class_word_prior: float = probability()
+    class_accuracy: float = probability()
+    class_confuse_p: float = probability()
+    class_punct_p: float = probability()
+    choice_accuracy_ss: float = probability()
+    choice_accuracy_sc: float = probability()
+    choice_lookalike_p: float = probability()
+    choice_no_present: float = probability()
+    choice_no_absent: float = probability()
+    occluder_accuracy: float = probability()
     role: ClassVar[str] = "class answerer and visual-prompt chooser"
-    ranges: ClassVar[dict[str, dict[str, float]]] = {
-        "parse_latency_s": _p(0, 1e4), "class_latency_s": _p(0, 1e4),
-        "choice_latency_s": _p(0, 1e4), "occluder_latency_s": _p(0, 1e4),
-        "latency_cv": _p(0, 5), "class_word_prior": _p(), "class_accuracy": _p(),
-        "class_confuse_p": _p(), "class_punct_p": _p(), "choice_accuracy_ss": _p(),
-        "choice_accuracy_sc": _p(), "choice_lookalike_p": _p(), "choice_no_present": _p(),
-        "choice_no_absent": _p(), "occluder_accuracy": _p()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,31 +115,24 @@ class GrounderCard(_Card):
     """The open-vocabulary detector (Grounding DINO 1.5 Pro), as phrase grounder and as the dense
     detector stream. Boxes in px, ``box_sigma_frac`` relative to the object's size."""
 
-    latency_s: float
-    latency_cv: float
-    p_detect: float
-    visibility_gamma: float
-    min_visible: float
-    score_mean: float
-    score_sd: float
-    p_confuse: float
-    confuse_score_mean: float
-    synonym_p: float
-    clutter_rate: float
-    clutter_score_max: float
-    box_sigma_frac: float
-    dense_every: int
-    dense_latency_s: float
-    dense_label_accuracy: float
-    dense_clutter_rate: float
+    latency_s: float = number(lo=0, hi=1e4)
+    latency_cv: float = number(lo=0, hi=5)
+    p_detect: float = probability()
+    visibility_gamma: float = number(lo=0, hi=10)
+    min_visible: float = probability()
+    score_mean: float = probability()
+    score_sd: float = probability()
+    p_confuse: float = probability()
+    confuse_score_mean: float = probability()
+    synonym_p: float = probability()
+    clutter_rate: float = number(lo=0, hi=50)
+    clutter_score_max: float = probability()
+    box_sigma_frac: float = probability()
+    dense_every: int = count(lo=1, hi=1000)
+    dense_latency_s: float = number(lo=0, hi=1e4)
+    dense_label_accuracy: float = probability()
+    dense_clutter_rate: float = number(lo=0, hi=50)
     role: ClassVar[str] = "phrase grounder and detector"
-    ranges: ClassVar[dict[str, dict[str, float]]] = {
-        "latency_s": _p(0, 1e4), "latency_cv": _p(0, 5), "p_detect": _p(),
-        "visibility_gamma": _p(0, 10), "min_visible": _p(), "score_mean": _p(),
-        "score_sd": _p(0, 1), "p_confuse": _p(), "confuse_score_mean": _p(), "synonym_p": _p(),
-        "clutter_rate": _p(0, 50), "clutter_score_max": _p(), "box_sigma_frac": _p(0, 1),
-        "dense_every": _p(1, 1000), "dense_latency_s": _p(0, 1e4),
-        "dense_label_accuracy": _p(), "dense_clutter_rate": _p(0, 50)}
 
 
 @dataclass(frozen=True, slots=True)
@@ -164,38 +140,30 @@ class TrackerCard(_Card):
     """The video segmenter prompted with a box (SAM 2). Visible fractions in [0, 1]; distances
     in object sizes."""
 
-    latency_s: float
-    latency_cv: float
-    box_sigma_px: float
-    lost_visibility: float
-    p_lost_partial: float
-    partial_visibility: float
-    p_recover: float
-    p_jump: float
-    lookalike_radius: float
-    p_follow_holder: float
-    min_prompt_iou: float
+    latency_s: float = number(lo=0, hi=1e4)
+    latency_cv: float = number(lo=0, hi=5)
+    box_sigma_px: float = number(lo=0, hi=100)
+    lost_visibility: float = probability()
+    p_lost_partial: float = probability()
+    partial_visibility: float = probability()
+    p_recover: float = probability()
+    p_jump: float = probability()
+    lookalike_radius: float = number(lo=0, hi=20)
+    p_follow_holder: float = probability()
+    min_prompt_iou: float = probability()
     role: ClassVar[str] = "tracker"
-    ranges: ClassVar[dict[str, dict[str, float]]] = {
-        "latency_s": _p(0, 1e4), "latency_cv": _p(0, 5), "box_sigma_px": _p(0, 100),
-        "lost_visibility": _p(), "p_lost_partial": _p(), "partial_visibility": _p(),
-        "p_recover": _p(), "p_jump": _p(), "lookalike_radius": _p(0, 20),
-        "p_follow_holder": _p(), "min_prompt_iou": _p()}
 
 
 @dataclass(frozen=True, slots=True)
 class DescribeGrounderCard(_Card):
     """The phrase grounder of the DTVG baseline (CogVLM grounding) on the last frame."""
 
-    latency_s: float
-    latency_cv: float
-    accuracy_ss: float
-    accuracy_sc: float
-    box_sigma_frac: float
+    latency_s: float = number(lo=0, hi=1e4)
+    latency_cv: float = number(lo=0, hi=5)
+    accuracy_ss: float = probability()
+    accuracy_sc: float = probability()
+    box_sigma_frac: float = probability()
     role: ClassVar[str] = "description grounder"
-    ranges: ClassVar[dict[str, dict[str, float]]] = {
-        "latency_s": _p(0, 1e4), "latency_cv": _p(0, 5), "accuracy_ss": _p(),
-        "accuracy_sc": _p(), "box_sigma_frac": _p(0, 1)}
 
 
 _ROLES: dict[str, type[_Card]] = {c.role: c for c in (EventLocalizerCard, VLMCard, GrounderCard,
@@ -222,43 +190,10 @@ def _card_from_dict(d: Any, file: str, overrides: dict[str, float] | None = None
     params = d.get("parameters")
     if not isinstance(params, dict):
         raise NoiseCardError("expected an object of parameters", file=file, path="$.parameters")
-    names = [f.name for f in fields(cls) if f.name not in ("model", "source", "provenance")]
-    unknown = sorted(set(params) - set(names))
-    if unknown:
-        raise NoiseCardError(f"unknown parameter(s) {', '.join(unknown)}", file=file,
-                             path="$.parameters")
-    kw: dict[str, Any] = {}
-    prov: dict[str, str] = {}
-    for name in names:
-        p = f"$.parameters.{name}"
-        if name not in params:
-            raise NoiseCardError("missing parameter", file=file, path=p)
-        entry = params[name]
-        if not isinstance(entry, dict) or "value" not in entry or "source" not in entry:
-            raise NoiseCardError("expected {\"value\": ..., \"source\": ...}", file=file, path=p)
-        src = entry["source"]
-        if not isinstance(src, str) or not src.strip():
-            raise NoiseCardError("expected the figure it came from, 'calibrated: ...' or "
-                                 "'assumed'", file=file, path=p + ".source")
-        v = entry["value"]
-        if overrides and name in overrides:
-            v = overrides[name]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise NoiseCardError(f"expected a finite number, got {v!r}", file=file,
-                                 path=p + ".value")
-        r = cls.ranges[name]
-        if not r["lo"] <= v <= r["hi"]:
-            raise NoiseCardError(f"value {v!r} outside [{r['lo']:g}, {r['hi']:g}]", file=file,
-                                 path=p + ".value")
-        ftype = next(f.type for f in fields(cls) if f.name == name)
-        if ftype in ("int", int):
-            if float(v) != int(v):
-                raise NoiseCardError(f"expected an integer, got {v!r}", file=file,
-                                     path=p + ".value")
-            v = int(v)
-        kw[name] = v if ftype in ("int", int) else float(v)
-        prov[name] = src
-    return cls(model=d["model"], source=d["source"], provenance=prov, **kw)
+    checked = read_params(cls, params, file=file, path="$.parameters", complete=True,
+                          require_source=True, overrides=overrides, error=_card_error)
+    return cls(model=d["model"], source=d["source"], provenance=dict(checked.provenance),
+               **checked.values)
 
 
 def load_card(path: str | Path, overrides: dict[str, float] | None = None) -> _Card:

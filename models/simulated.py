@@ -47,7 +47,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import CLASSES, Query, parse_instruction
-from g2tr_belief.geometry import box_iou
+from g2tr_belief.geometry import box_centre, box_iou
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info
@@ -441,7 +441,8 @@ class _Sim:
             o = self.t.objects[locked]
             near = [k for k in self.ids if k != locked and self.lookalike(k, locked) and
                     self.vis(k, f) >= c.lost_visibility and
-                    np.hypot(*(_centre(self.t.objects[k].boxes[f]) - _centre(o.boxes[f])))
+                    np.hypot(*(box_centre(self.t.objects[k].boxes[f])
+                               - box_centre(o.boxes[f])))
                     < c.lookalike_radius * o.size[0]]
             if near and r.random() < c.p_jump:
                 locked = near[int(r.integers(len(near)))]
@@ -633,7 +634,7 @@ class _Sim:
             pool = look or [o for o in visible if o != grounded] or [grounded]
             grounded = pool[int(r.integers(len(pool)))]
         o = self.t.objects[described]
-        cx = (o.boxes[end][0] + o.boxes[end][2]) / 2 / self.t.size[0]
+        cx = box_centre(o.boxes[end])[0] / self.t.size[0]
         where = "on the left" if cx < 0.36 else "on the right" if cx > 0.64 else "in the middle"
         phrase = f"the {o.color + ' ' if o.color else ''}{o.cls} {where} of the table"
         g = self.t.objects[grounded]
@@ -679,10 +680,6 @@ class _Sim:
                                  labels=tuple(d.label for d in found),
                                  latency_s=self.lat(c.dense_latency_s, c.latency_cv),
                                  extra={STEP: "dense"}))
-
-
-def _centre(b: np.ndarray) -> np.ndarray:
-    return np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
 
 
 def simulated_records(truth: SceneTruth, query_index: int, rng: np.random.Generator, *,

@@ -17,7 +17,8 @@ import numpy as np
 
 from g2tr_belief.observations import VideoInfo
 
-__all__ = ["SourceError", "SOURCES", "get_source", "records_for"]
+__all__ = ["Source", "SourceError", "SOURCES", "get_source", "records_for", "oracle", "simulated",
+           "opencv"]
 
 Source = Callable[[Path, int, np.random.Generator], tuple[VideoInfo, list[Any]]]
 
@@ -26,17 +27,23 @@ class SourceError(ValueError):
     """An unknown source name or a scene folder a source cannot use."""
 
 
-def _oracle(scene_dir: Path, query_index: int, rng: np.random.Generator):
+def oracle(scene_dir: Path, query_index: int, rng: np.random.Generator
+           ) -> tuple[VideoInfo, list[Any]]:
+    """The truth as observations (no noise; ``rng`` unused)."""
     from .oracle import oracle_log
     return oracle_log(scene_dir, query_index)
 
 
-def _simulated(scene_dir: Path, query_index: int, rng: np.random.Generator):
+def simulated(scene_dir: Path, query_index: int, rng: np.random.Generator
+              ) -> tuple[VideoInfo, list[Any]]:
+    """The G2TR pipeline's calls answered with the noise of the models' cards."""
     from .simulated import simulated_log
     return simulated_log(scene_dir, query_index, rng)
 
 
-def _opencv(scene_dir: Path, query_index: int, rng: np.random.Generator):
+def opencv(scene_dir: Path, query_index: int, rng: np.random.Generator
+           ) -> tuple[VideoInfo, list[Any]]:
+    """Real pixel models on ``video.mp4`` (never the truth)."""
     video = scene_dir / "video.mp4"
     if not video.exists():
         raise SourceError(f"{scene_dir}: no video.mp4 for the opencv models")
@@ -48,8 +55,10 @@ def _opencv(scene_dir: Path, query_index: int, rng: np.random.Generator):
     return observe_video(video, rng)
 
 
-#: Source name -> function(scene_dir, query_index, rng) -> (video line, records).
-SOURCES: dict[str, Source] = {"oracle": _oracle, "simulated": _simulated, "opencv": _opencv}
+#: The built-in sources, name -> function(scene_dir, query_index, rng) -> (video line, records).
+#: The command line finds sources by name through ``experiments.registry`` (entry-point group
+#: ``g2tr_belief.sources``, where these are declared too), so a third party adds one there.
+SOURCES: dict[str, Source] = {"oracle": oracle, "simulated": simulated, "opencv": opencv}
 
 
 def get_source(name: str) -> Source:
@@ -61,9 +70,11 @@ def get_source(name: str) -> Source:
 
 
 def records_for(scene_dir: str | Path, source: str, query_index: int,
-                rng: np.random.Generator) -> tuple[VideoInfo, list[Any]]:
-    """Run source ``source`` on a scene folder for one query."""
+                rng: np.random.Generator, fn: Source | None = None
+                ) -> tuple[VideoInfo, list[Any]]:
+    """Run source ``source`` (the function ``fn`` when given, else the built-in of that name) on
+    a scene folder for one query."""
     d = Path(scene_dir)
     if not d.is_dir():
         raise SourceError(f"{d}: not a scene folder")
-    return get_source(source)(d, query_index, rng)
+    return (fn or get_source(source))(d, query_index, rng)

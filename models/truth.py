@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from g2tr_belief.geometry import box_size
 from g2tr_belief.versioned import load_versioned, read_json
 
 __all__ = ["TruthError", "ObjectTruth", "EventTruth", "QueryTruth", "SceneTruth", "load_truth", "truth_from_dict"]
@@ -58,8 +59,8 @@ class ObjectTruth:
     @property
     def size(self) -> tuple[float, float]:
         """Box width and height at frame 0, px."""
-        b = self.boxes[0]
-        return float(b[2] - b[0]), float(b[3] - b[1])
+        w, h = box_size(self.boxes[0])
+        return float(w), float(h)
 
 
 @dataclass(frozen=True, slots=True)

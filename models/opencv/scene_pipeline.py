@@ -42,7 +42,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import Query, parse_instruction
-from g2tr_belief.geometry import box_iou
+from g2tr_belief.geometry import box_centre, box_iou, box_size
 
 from .scene_detector import (
     HAND_SOURCE,
@@ -145,12 +145,12 @@ def inherit_classes(prev: Sequence[SceneObject], cur: Sequence[SceneObject],
         if not o.touches_hand or not prev:
             out.append(o)
             continue
-        size = max(o.box[2] - o.box[0], o.box[3] - o.box[1], 1.0)
+        size = max(float(box_size(o.box).max()), 1.0)
         best, bp = 0.0, None
         for q in prev:
             sim = float(np.sqrt(o.appearance * q.appearance).sum())
-            d = float(np.linalg.norm(_centre(o.box) - _centre(q.box)))
-            qsize = max(q.box[2] - q.box[0], q.box[3] - q.box[1], 1.0)
+            d = float(np.linalg.norm(box_centre(o.box) - box_centre(q.box)))
+            qsize = max(float(box_size(q.box).max()), 1.0)
             if sim >= min_similarity and d <= max(size, qsize) and sim > best:
                 best, bp = sim, q
         out.append(o if bp is None else replace(o, label=bp.label, class_p=bp.class_p))
@@ -211,19 +211,15 @@ class Interaction:
     appeared: tuple[int, ...]  # region indices in `after`
 
 
-def _centre(b: Sequence[float]) -> NDArray[np.float64]:
-    return np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])
-
-
 def _match(o: SceneObject, cands: Sequence[SceneObject]) -> tuple[int, float]:
     """Index of the region of ``cands`` most like ``o`` (class, appearance, place), and the
     distance of its centre from ``o``'s in units of ``o``'s size; (-1, inf) for none."""
     best, bi, bd = -1.0, -1, math.inf
-    size = max(o.box[2] - o.box[0], o.box[3] - o.box[1])
+    size = float(box_size(o.box).max())
     for i, c in enumerate(cands):
         app = float(np.sqrt(o.appearance * c.appearance).sum())
         same = sum(min(o.class_p[k], c.class_p[k]) for k in o.class_p)
-        d = float(np.linalg.norm(_centre(o.box) - _centre(c.box))) / max(size, 1.0)
+        d = float(np.linalg.norm(box_centre(o.box) - box_centre(c.box))) / max(size, 1.0)
         s = app * (0.5 + same) * math.exp(-0.1 * d)
         if s > best:
             best, bi, bd = s, i, d
@@ -356,8 +352,8 @@ def track_object(stream: SceneStream, start_frame: int, box: Sequence[float],
                 same = sum(min(ref.class_p[c], o.class_p[c]) for c in ref.class_p)
             else:
                 app, same = 0.7, 0.5
-            size = max(last_box[2] - last_box[0], last_box[3] - last_box[1], 1.0)
-            d = float(np.linalg.norm(_centre(o.box) - _centre(last_box))) / size
+            size = max(float(box_size(last_box).max()), 1.0)
+            d = float(np.linalg.norm(box_centre(o.box) - box_centre(last_box))) / size
             s = app * (0.4 + same) * (0.3 + ov) * math.exp(-0.7 * d)
             if s > best:
                 best, bo = s, o
@@ -437,7 +433,7 @@ def pipeline_calls(stream: SceneStream, instruction: str) -> list[Any]:
         opts = det.boxes[kept]
         k0 = idx.get(interval[0], 0)
         if "left" in q.attributes or "right" in q.attributes:
-            xs = (opts[:, 0] + opts[:, 2]) / 2
+            xs = box_centre(opts)[:, 0]
             c = int(np.argmin(xs) if "left" in q.attributes else np.argmax(xs))
         else:
             touch = [_hand_touch(stream, k0, k, b) for b in opts]

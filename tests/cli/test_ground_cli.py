@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from g2tr_belief.cli import main
+from experiments.cli import main
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 VIDEO = '{"kind": "video", "fps": 10, "size": [640, 480], "n_frames": 100}'
@@ -92,7 +92,7 @@ def test_lenient_skips_and_counts(tmp_path, capsys):
 
 
 def test_console_script_runs_as_a_module():
-    r = subprocess.run([sys.executable, "-m", "g2tr_belief.cli", "ground",
+    r = subprocess.run([sys.executable, "-m", "experiments.cli", "ground",
                         str(DATA / "released.jsonl"), "--instruction", "give me the ball", "--json"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

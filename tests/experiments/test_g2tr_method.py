@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.methods import get_method, register
+from experiments.registry import get_method, register_method
 from experiments.methods.g2tr import MethodInputError
 from g2tr_belief.observations import parse_log_lines
 from g2tr_belief.query import parse_instruction
@@ -116,7 +116,7 @@ def test_dtvg_needs_its_call():
 
 
 def test_registry():
-    with pytest.raises(ValueError, match="known: dtvg, g2tr"):
+    with pytest.raises(ValueError, match="known: belief, dtvg, g2tr"):
         get_method("nope")
     with pytest.raises(ValueError, match="already registered"):
-        register("g2tr", lambda log, q, v=None: {})
+        register_method("g2tr", lambda log, q, v=None: {})

@@ -67,7 +67,8 @@ def test_cards_validate_with_provenance():
     (lambda d: d["parameters"].pop("p_jump"), "$.parameters.p_jump"),
     (lambda d: d["parameters"]["p_jump"].update(value=1.5), "$.parameters.p_jump.value"),
     (lambda d: d["parameters"]["p_jump"].update(source=""), "$.parameters.p_jump.source"),
-    (lambda d: d["parameters"].update(bogus={"value": 1, "source": "assumed"}), "$.parameters"),
+    (lambda d: d["parameters"].update(bogus={"value": 1, "source": "assumed"}),
+     "$.parameters.bogus"),
     (lambda d: d.update(role="oracle"), "$.role"),
 ])
 def test_bad_card_names_the_json_path(tmp_path, edit, where):

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import scenes
-from g2tr_belief.cli import main
+from experiments.cli import main
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 V = '{"kind": "video", "fps": 10, "size": [640, 480], "n_frames": 100}'

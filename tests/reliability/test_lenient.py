@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from g2tr_belief.cli import MAX_SKIPPED_SHOWN, main
+from experiments.cli import MAX_SKIPPED_SHOWN, main
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 ROOT = Path(__file__).resolve().parents[2]
@@ -69,10 +69,10 @@ def test_strict_mode_stops_at_the_first_bad_line(tmp_path: Path,
 def test_lenient_end_to_end_uses_the_rest_and_says_how_many_were_dropped(tmp_path: Path) -> None:
     bad = _bad_bytes()
     p, where = _mixed(tmp_path, bad)
-    clean = subprocess.run([sys.executable, "-m", "g2tr_belief.cli", "ground",
+    clean = subprocess.run([sys.executable, "-m", "experiments.cli", "ground",
                             str(DATA / "visible_pick.jsonl"), "--instruction", INSTRUCTION,
                             "--json"], cwd=ROOT, capture_output=True, text=True, timeout=120)
-    r = subprocess.run([sys.executable, "-m", "g2tr_belief.cli", "ground", str(p),
+    r = subprocess.run([sys.executable, "-m", "experiments.cli", "ground", str(p),
                         "--instruction", INSTRUCTION, "--json", "--lenient"], cwd=ROOT,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

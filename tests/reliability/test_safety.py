@@ -82,7 +82,7 @@ def test_batch_job_folders_stay_inside_the_root(tmp_path: Path, bad: str) -> Non
 def test_run_writes_into_the_folder_asked_for(tmp_path: Path) -> None:
     """``g2tr run SCENE --out DIR``: everything lands under DIR, whatever the scene's name."""
     import scenes
-    from g2tr_belief.cli import main
+    from experiments.cli import main
 
     d = json.loads(scenes.library_path("move").read_text())
     d["name"] = "../../escaped"

@@ -51,7 +51,7 @@ def test_load_run_names_file_path_and_field(tmp_path) -> None:  # type: ignore[n
     with pytest.raises(RunError, match="field 'format'"):
         load_run(tmp_path)
     (tmp_path / "run.json").write_text("[1")
-    with pytest.raises(RunError, match="not JSON"):
+    with pytest.raises(RunError, match="not valid JSON"):
         load_run(tmp_path)
 
 

@@ -210,7 +210,7 @@ def test_opencv_source_reads_no_truth(tmp_path):
 def test_pipeline_calls_for_g2tr(tmp_path):
     """On the same scene the pipeline's calls let the faithful G2TR replay answer the notebook
     query: an event time inside the move, a grounding, and a tracker run to the end."""
-    from experiments.methods import get_method
+    from experiments.registry import get_method
     from g2tr_belief.observations import EventTime
     from g2tr_belief.query import parse_instruction
 

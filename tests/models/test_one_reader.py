@@ -1,4 +1,5 @@
-"""Every reader of versioned JSON goes through g2tr_belief.versioned: the same rule and words."""
+"""One reader of versioned JSON (g2tr_belief.versioned) and one card machinery (g2tr_belief.cards)
+for the engine's and the models' files: the same rules and words."""
 
 from __future__ import annotations
 
@@ -51,3 +52,15 @@ def test_load_items_checks_each_item(tmp_path: Path) -> None:
     p.write_text(json.dumps({"format": "g2tr-real-items/1", "items": [{**good, "video": ""}]}))
     with pytest.raises(RecordedError, match=r"\$\.items\[0\]\.video: expected a non-empty"):
         load_items(p)
+
+
+def test_both_card_systems_share_the_rules() -> None:
+    """A likelihood card and a noise card refuse the same bad probability with the same words."""
+    from models.cards import CARD_DIR, NoiseCardError, load_card
+
+    with pytest.raises(CardError, match=r"detector\.p_detect: expected a probability in "
+                                        r"\[0, 1\], got 1\.2"):
+        Cards.from_dict({"detector": {"p_detect": 1.2}})
+    with pytest.raises(NoiseCardError, match=r"\$\.parameters\.p_jump\.value: expected a "
+                                             r"probability in \[0, 1\], got 1\.2"):
+        load_card(CARD_DIR / "sam2.json", overrides={"p_jump": 1.2})

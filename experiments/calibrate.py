@@ -1,7 +1,7 @@
 """Calibrate the noise cards: run the faithful G2TR (and DTVG) on simulated logs of a like-paper
 corpus and compare with the paper's Table 1.
 
-``python -m models.calibrate --pairs 155 --seeds 5 --corpus-seed 0`` prints a JSON object with the
+``python -m experiments.calibrate --pairs 155 --seeds 5 --corpus-seed 0`` prints a JSON object with the
 accuracy (percent, IoU >= 0.7, pixel-inclusive as in the authors' code) overall and per tag, the
 paper's figures beside it, and the mean G2TR model time a query (all, CO-only runs, runs with a
 re-prompt). Nothing is rendered: the corpus's worlds are simulated and their truth used directly.
@@ -18,13 +18,12 @@ from typing import Any
 
 import numpy as np
 
-from g2tr_belief.observations import ObservationLog
 from g2tr_belief.geometry import box_iou_inclusive as iou_inclusive
-
-from .cards import ModelCards, load_cards
-from .oracle import video_info
-from .simulated import SimulatedConfig, model_time_s, simulated_records
-from .truth import SceneTruth, truth_from_dict
+from g2tr_belief.observations import ObservationLog
+from models.cards import ModelCards, load_cards
+from models.oracle import video_info
+from models.simulated import SimulatedConfig, model_time_s, simulated_records
+from models.truth import SceneTruth, truth_from_dict
 
 __all__ = ["PAPER", "like_paper_truths", "evaluate", "main"]
 
@@ -50,7 +49,7 @@ def like_paper_truths(n_pairs: int, seed: int) -> list[SceneTruth]:
 def evaluate(truths: Sequence[SceneTruth], seeds: int, cards: ModelCards | None = None
              ) -> dict[str, Any]:
     """Accuracy of G2TR and DTVG on simulated logs, ``seeds`` runs a query."""
-    from experiments.methods.g2tr import ground, ground_dtvg
+    from .methods.g2tr import ground, ground_dtvg
 
     cards = cards or load_cards()
     cfg = SimulatedConfig(dense=False, dtvg=True)
@@ -82,7 +81,7 @@ def evaluate(truths: Sequence[SceneTruth], seeds: int, cards: ModelCards | None 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m models.calibrate", description=__doc__)
+    ap = argparse.ArgumentParser(prog="python -m experiments.calibrate", description=__doc__)
     ap.add_argument("--pairs", type=int, default=155)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--corpus-seed", type=int, default=0)
@@ -92,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t1 = time.perf_counter()
     res = evaluate(truths, args.seeds)
     res["runtime_s"] = {"corpus": round(t1 - t0, 2), "evaluate": round(time.perf_counter() - t1, 2)}
-    res["command"] = "python -m models.calibrate " + " ".join(sys.argv[1:] if argv is None
+    res["command"] = "python -m experiments.calibrate " + " ".join(sys.argv[1:] if argv is None
                                                                 else argv)
     print(json.dumps(res, indent=1))
     return 0

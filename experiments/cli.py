@@ -1,20 +1,26 @@
 """``g2tr``: the command-line front door (CONTRACT.md §4).
 
-This is the one module of the engine that wires the other packages in (``scenes`` to render,
-``models`` to observe, ``experiments`` for methods and studies), and it imports them lazily, so the
-engine itself never depends on them. Bad input exits 2 with one line on stderr naming the file,
-line and field; nothing here prints a traceback.
+It lives on the top floor (``experiments``), where it may see every package: ``scenes`` to render,
+``models`` to observe, the engine to ground, and the studies. Methods (``--method``) and
+observation sources (``--models``) are found by name in :mod:`experiments.registry` (entry-point
+groups ``g2tr_belief.methods`` and ``g2tr_belief.sources``), so an installed package adds its
+own. Heavy packages are imported when a subcommand needs them, to keep ``g2tr --help`` fast. Bad
+input exits 2 with one line on stderr naming the file, line and field; nothing here prints a
+traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
+
+from .registry import get_method, get_source, method_names, source_names
 
 __all__ = ["main", "InputError"]
 
@@ -26,40 +32,27 @@ class InputError(ValueError):
 def _parse_query(text: str, parser: str) -> Any:
     if parser == "embed":
         try:
-            from models.parser import parse as embed_parse  # type: ignore[import-not-found]
+            from models.parser import parse as embed_parse
         except ImportError as e:  # pragma: no cover - models is part of the project
             raise InputError(f"--parser embed needs the models package: {e}") from None
         return embed_parse(text)
-    from .query import parse_instruction
+    from g2tr_belief.query import parse_instruction
 
     return parse_instruction(text)
 
 
 def _method(name: str) -> Callable[..., dict[str, Any]]:
-    if name == "belief":
-        return ground_belief
+    """The method called ``name`` (a RegistryError, exit 2, naming the known ones otherwise)."""
+    return get_method(name)
+
+
+def _takes_cards(method: Callable[..., Any]) -> bool:
+    """Whether a method takes likelihood cards (``belief`` does; the baselines do not)."""
     try:
-        from experiments.methods import get_method  # type: ignore[import-not-found]
-    except ImportError:
-        raise InputError(f"unknown method {name!r} (available: belief)") from None
-    try:
-        return get_method(name)  # type: ignore[no-any-return]
-    except (KeyError, ValueError):
-        from experiments.methods import METHODS  # type: ignore[import-not-found]
-
-        known = ", ".join(["belief", *sorted(METHODS)])
-        raise InputError(f"unknown method {name!r} (known: {known})") from None
-
-
-def ground_belief(log: Any, query: Any, video_path: str | None = None,
-                  cards: Any = None) -> dict[str, Any]:
-    """Our method: the belief over the whole log."""
-    from .belief import Belief
-
-    b = Belief.from_log(log, cards, video_path=video_path)
-    out = b.posterior(query).to_dict()
-    out["dropped_records"] = len(log.dropped)
-    return out
+        params = inspect.signature(method).parameters
+    except (TypeError, ValueError):
+        return False
+    return "cards" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
 
 
 #: In lenient mode, at most this many skipped records are named one per line on stderr.
@@ -83,7 +76,7 @@ def _check_video(video: str | None, log: Any) -> None:
     """Refuse a ``--video`` that is missing, unreadable, truncated or not the log's video."""
     if video is None:
         return
-    from .appearance import FrameReader
+    from g2tr_belief.appearance import FrameReader
 
     reader = FrameReader(video)
     try:
@@ -93,8 +86,8 @@ def _check_video(video: str | None, log: Any) -> None:
 
 
 def _cmd_ground(a: argparse.Namespace) -> int:
-    from .likelihoods import Cards
-    from .observations import read_log
+    from g2tr_belief.likelihoods import Cards
+    from g2tr_belief.observations import read_log
 
     log = read_log(a.observations, lenient=a.lenient)
     _check_video(a.video, log)
@@ -102,12 +95,12 @@ def _cmd_ground(a: argparse.Namespace) -> int:
     query = _parse_query(a.instruction, a.parser)
     method = _method(a.method)
     kwargs: dict[str, Any] = {"video_path": a.video}
-    if a.method == "belief":
+    if cards is not None and _takes_cards(method):
         kwargs["cards"] = cards
     out = method(log, query, **kwargs)
     _report_dropped(log, out)
     if a.explain and a.method == "belief":
-        from .belief import Belief
+        from g2tr_belief.belief import Belief
 
         print(Belief.from_log(log, cards, video_path=a.video).explain(query), file=sys.stderr)
     _emit(out, a.json)
@@ -127,7 +120,7 @@ def _emit(out: dict[str, Any], as_json: bool) -> None:
 
 
 def _cmd_render(a: argparse.Namespace) -> int:
-    import scenes  # type: ignore[import-not-found]
+    import scenes
 
     scenes.cli_render(a.scene, a.out_dir)
     print(a.out_dir)
@@ -137,9 +130,10 @@ def _cmd_render(a: argparse.Namespace) -> int:
 def _cmd_observe(a: argparse.Namespace) -> int:
     import numpy as np
 
-    import models  # type: ignore[import-not-found]
+    import models
 
-    path = models.observe(a.scene_dir, a.models, a.query, np.random.default_rng(a.seed))
+    path = models.observe(a.scene_dir, a.models, a.query, np.random.default_rng(a.seed),
+                          get_source(a.models))
     print(path)
     return 0
 
@@ -147,7 +141,7 @@ def _cmd_observe(a: argparse.Namespace) -> int:
 def _cmd_run(a: argparse.Namespace) -> int:
     import numpy as np
 
-    from .observations import read_log
+    from g2tr_belief.observations import read_log
 
     target = Path(a.input)
     if not target.exists():
@@ -157,9 +151,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
             raise InputError("a video needs --instruction TEXT")
         if (a.models or "opencv") != "opencv":
             raise InputError("a recorded video can only be observed with --models opencv")
-        from models.opencv import observe_video  # type: ignore[import-not-found]
-
-        from .observations import ObservationLog
+        from g2tr_belief.observations import ObservationLog
+        from models.opencv import observe_video
 
         video, recs = observe_video(str(target), np.random.default_rng(a.seed))
         log = ObservationLog(video=video, records=tuple(recs), path=str(target))
@@ -168,8 +161,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
         _emit(out, a.json)
         _sinks(a, log, query, str(target))
         return 0
-    import models  # type: ignore[import-not-found]
-    import scenes  # type: ignore[import-not-found]
+    import models
+    import scenes
 
     out_dir = Path(a.out) if a.out else Path("out") / "runs" / target.name.split(".")[0]
     scenes.cli_render(str(target), str(out_dir))
@@ -179,8 +172,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
     qi = a.query if a.query is not None else 0
     if a.query is not None and not 0 <= qi < len(script.queries):
         raise InputError(f"{target}: --query {qi} out of range ({len(script.queries)} queries)")
-    obs_path = models.observe(str(out_dir), a.models or "simulated", qi,
-                              np.random.default_rng(a.seed))
+    source = a.models or "simulated"
+    obs_path = models.observe(str(out_dir), source, qi, np.random.default_rng(a.seed),
+                              get_source(source))
     log = read_log(obs_path, lenient=a.lenient)
     text = a.instruction or script.queries[qi].instruction
     query = _parse_query(text, a.parser)
@@ -192,22 +186,22 @@ def _cmd_run(a: argparse.Namespace) -> int:
 
 
 def _cmd_demo(a: argparse.Namespace) -> int:
-    from experiments.demo import run_demo  # type: ignore[import-not-found]
+    from .demo import run_demo
 
-    return run_demo(Path(a.out), quiet=a.quiet)  # type: ignore[no-any-return]
+    return run_demo(Path(a.out), quiet=a.quiet)
 
 
 def _cmd_report(a: argparse.Namespace) -> int:
-    from experiments.report_cli import report_main  # type: ignore[import-not-found]
+    from .report_cli import report_main
 
-    return report_main(a.run_dir, quiet=a.quiet, overlays=a.overlays)  # type: ignore[no-any-return]
+    return report_main(a.run_dir, quiet=a.quiet, overlays=a.overlays)
 
 
 def _sinks(a: argparse.Namespace, log: Any, query: Any, video_path: str | None,
            cards: Any = None) -> None:
     if getattr(a, "overlay", None) is None and getattr(a, "rerun", None) is None:
         return
-    from .viz import write_sinks
+    from g2tr_belief.viz import write_sinks
 
     for p in write_sinks(log, query, overlay=a.overlay, rerun=a.rerun, video_path=video_path,
                          cards=cards, quiet=a.quiet):
@@ -215,7 +209,7 @@ def _sinks(a: argparse.Namespace, log: Any, query: Any, video_path: str | None,
 
 
 def _cmd_bench(a: argparse.Namespace) -> int:
-    from experiments.bench import run_bench  # type: ignore[import-not-found]
+    from .bench import run_bench
 
     out = run_bench(objects=a.objects, frames=a.frames, seed=a.seed)
     print(json.dumps(out) if a.json else json.dumps(out, indent=2))
@@ -223,7 +217,7 @@ def _cmd_bench(a: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(a: argparse.Namespace) -> int:
-    from experiments.table1 import run_table1  # type: ignore[import-not-found]
+    from .table1 import run_table1
 
     out = run_table1(pairs=a.pairs, seeds=a.seeds, scheduler=a.scheduler)
     print(json.dumps(out) if a.json else json.dumps(out, indent=2))
@@ -258,6 +252,10 @@ def _int_at_least(lo: int) -> Callable[[str], int]:
     return conv
 
 
+def _methods_help() -> str:
+    return f"grounding method (default belief; known: {', '.join(method_names())})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="g2tr", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -266,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("observations")
     g.add_argument("--instruction", required=True)
     g.add_argument("--video")
-    g.add_argument("--method", default="belief")
+    g.add_argument("--method", default="belief", help=_methods_help())
     g.add_argument("--cards", help="noise card JSON overriding the defaults")
     g.add_argument("--parser", choices=("rules", "embed"), default="rules")
     g.add_argument("--lenient", action="store_true", help="skip bad records, report them")
@@ -282,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     o = sub.add_parser("observe", help="write an observation log for a rendered scene")
     o.add_argument("scene_dir")
-    o.add_argument("--models", choices=("oracle", "simulated", "opencv"), required=True)
+    o.add_argument("--models", choices=source_names(), required=True)
     o.add_argument("--query", type=_int_at_least(0), required=True)
     o.add_argument("--seed", type=_int_at_least(0), default=0)
     o.set_defaults(fn=_cmd_observe)
@@ -291,8 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
     u.add_argument("input", help="a scene script (.scene.json) or a video file")
     u.add_argument("--query", type=_int_at_least(0))
     u.add_argument("--instruction")
-    u.add_argument("--models", choices=("oracle", "simulated", "opencv"))
-    u.add_argument("--method", default="belief")
+    u.add_argument("--models", choices=source_names())
+    u.add_argument("--method", default="belief", help=_methods_help())
     u.add_argument("--parser", choices=("rules", "embed"), default="rules")
     u.add_argument("--seed", type=_int_at_least(0), default=0)
     u.add_argument("--out", help="scene folder to render into")
