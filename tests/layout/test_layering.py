@@ -10,7 +10,7 @@ Floors: ``experiments`` (top: studies, methods, the command line, the registries
 from __future__ import annotations
 
 import ast
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 
 import networkx as nx
@@ -32,7 +32,7 @@ def _modules() -> dict[str, Path]:
     return {_module_name(p): p for pkg in PACKAGES for p in sorted((ROOT / pkg).rglob("*.py"))}
 
 
-def _imports(name: str, path: Path) -> Iterator[tuple[str, int]]:
+def _imports(name: str, path: Path, modules: Collection[str]) -> Iterator[tuple[str, int]]:
     """(imported module, line) for every import in the file; relative ones resolved."""
     tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
@@ -46,9 +46,9 @@ def _imports(name: str, path: Path) -> Iterator[tuple[str, int]]:
                 mod = ".".join([*base, *([node.module] if node.module else [])])
             else:
                 mod = node.module or ""
-            yield mod, node.lineno
-            for a in node.names:  # ``from pkg import submodule``
-                yield f"{mod}.{a.name}", node.lineno
+            for a in node.names:  # ``from pkg import submodule`` imports the submodule
+                sub = f"{mod}.{a.name}"
+                yield (sub if sub in modules else mod), node.lineno
         elif (isinstance(node, ast.Call) and node.args
               and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
               and ((isinstance(node.func, ast.Attribute) and node.func.attr == "import_module")
@@ -72,7 +72,7 @@ def _graph() -> nx.DiGraph:
     g = nx.DiGraph()
     g.add_nodes_from(modules)
     for name, path in modules.items():
-        for target, line in _imports(name, path):
+        for target, line in _imports(name, path, modules):
             dep = _ours(target, modules)
             if dep is not None and dep != name:
                 g.add_edge(name, dep, line=line)
@@ -86,6 +86,8 @@ def test_the_walk_sees_the_imports_it_should() -> None:
     assert g.has_edge("experiments.cli", "experiments.registry")
     assert g.has_edge("experiments.cli", "scenes")  # lazy: inside a function
     assert g.has_edge("experiments.table1", "models.simulated")
+    assert g.has_edge("g2tr_belief.belief", "g2tr_belief.checkpoint")  # from . import checkpoint
+    assert not g.has_edge("g2tr_belief.belief", "g2tr_belief")  # ... which is not the package
     assert len(g) > 60
 
 
