@@ -138,6 +138,31 @@ class Belief:
         elif not kept:
             raise TypeError(f"not an observation record: {type(rec).__name__}")
 
+    def observe_detections(self, frame: int, detections: Any, *, source: str | None = None,
+                           **kw: Any) -> Detections:
+        """Take one frame of another library's detections, for streaming.
+
+        ``detections`` is a supervision ``Detections`` (a tracker's ``tracker_id`` included), an
+        Ultralytics ``Results`` (or the list of one that ``model(img)`` returns) or a
+        ``detections`` record; :func:`g2tr_belief.adapters.as_detections` turns it into the
+        record, with ``source`` (the model's name, which picks its noise card; default the
+        library's name) and the keywords of :func:`~g2tr_belief.adapters.from_supervision` /
+        :func:`~g2tr_belief.adapters.from_ultralytics` (``class_names``, ``boxes_from``, ...).
+        Returns the record taken; a belief fed the same records from a log answers the same.
+
+        Raises
+        ------
+        g2tr_belief.adapters.AdapterError
+            Detections of an unknown kind, or with bad boxes or fields.
+        ValueError
+            A frame the belief has already stepped.
+        """
+        from .adapters import as_detections
+
+        rec = as_detections(detections, frame, source=source, **kw)
+        self.observe(rec)
+        return rec
+
     def advance(self, to_frame: int | None = None) -> None:
         """Step the tracker through every pending frame up to ``to_frame`` (default: all)."""
         last = self.video.current_frame if to_frame is None else int(to_frame)

@@ -134,8 +134,9 @@ def test_bytetrack_streamed_into_a_belief_equals_its_log(rng, tmp_path) -> None:
     stream = Belief(video)
     records = []
     for f, t in enumerate(tracked):
-        stream.observe(as_detections(t, f, source="bytetrack", class_names=names))
+        taken = stream.observe_detections(f, t, source="bytetrack", class_names=names)
         records.append(from_supervision(t, f, source="bytetrack", class_names=names))
+        assert taken == records[-1] and taken.extra["ids"] == t.tracker_id.tolist()
     path = tmp_path / "observations.jsonl"
     write_log(path, video, records)
     logged = Belief.from_log(read_log(path))
