@@ -51,6 +51,9 @@ class IdentityParams:
     side_decay: float = 0.25  # factor per rank further from the asked side
     side_floor: float = 0.05  # likelihood of a track off the ranking
     seen_within: int = 30  # frames: a track seen this close to a choice / phrase was shown
+    # class word outside the sources' vocabulary (its vocab_match's unlisted mass), any track:
+    # a word the sources cannot tell apart says little, as for a track with no class evidence
+    unlisted_word_fit: float = 0.05
 
 
 def class_match(word: str) -> frozenset[str]:
@@ -81,6 +84,19 @@ def _class_p(tv: TrackView, word: str, generic_share: float = 0.3) -> float | No
     return min(1.0, sum(tv.class_p(w) for w in class_match(word)) + generic_share * generic)
 
 
+def _word_p(tv: TrackView, query: Query, ip: IdentityParams) -> float | None:
+    """How well the track fits the query's class word: the word itself, or its soft match to
+    the sources' vocabulary (``Query.vocab_match``), whichever fits better; the match's
+    unlisted mass ("none of these") fits any track a little."""
+    word = query.object_class
+    own = _class_p(tv, word, ip.generic_share) if word else None
+    if not query.vocab_match or own is None:
+        return own
+    matched = sum(w * (_class_p(tv, c, ip.generic_share) or 0.0) for c, w in query.vocab_match)
+    rest = max(0.0, 1.0 - sum(w for _, w in query.vocab_match))
+    return max(own, matched + rest * ip.unlisted_word_fit)
+
+
 def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvidence,
                     min_iou: float = 0.5,
                     params: IdentityParams | None = None) -> dict[str, NDArray[np.float64]]:
@@ -91,7 +107,7 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
     if n == 0:
         return out
     if query.object_class:
-        ps = [_class_p(tv, query.object_class, ip.generic_share) for tv in tracks]
+        ps = [_word_p(tv, query, ip) for tv in tracks]
         if any(p is not None for p in ps):
             # The user's own word is the strongest class evidence there is: it is what they
             # want, wrong only when the parser is; a VLM's class answer (accuracy ~0.85 over

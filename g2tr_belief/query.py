@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field, replace
 
-__all__ = ["Query", "Relation", "VERBS", "ROLES", "parse_instruction", "canonical_verb"]
+__all__ = ["Query", "Relation", "Reading", "VERBS", "ROLES", "parse_instruction", "canonical_verb"]
 
 #: Canonical event verbs: the contract's verbs plus those of the real clips.
 VERBS: tuple[str, ...] = (
@@ -49,6 +49,13 @@ class Query:
     ordinal : 1 for "first", 2 for "second", -1 for "last"/"just", ``None`` when unsaid.
     relations : constraints to other objects or events (multi-hop queries put the earlier hop in a
         ``Relation("after", Query(...))``).
+    vocab_match : a soft match of ``object_class`` to a source's vocabulary (the renderer's
+        catalogue, a detector's classes): ``(word, p)`` pairs, ``p`` descending, summing to at
+        most 1. It never replaces ``object_class`` ("pitcher" stays "pitcher", with
+        ``(("bottle", 0.6), ("cup", 0.3), ...)`` beside it); empty when nothing was matched.
+    alternatives : the readings of the instruction a parser found, each a :class:`Reading`
+        (a query without alternatives of its own, and its probability); the first is this query's
+        own reading. Empty when the parser gave one reading (taken as certain).
     """
 
     instruction: str
@@ -58,6 +65,24 @@ class Query:
     attributes: tuple[str, ...] = ()
     ordinal: int | None = None
     relations: tuple[Relation, ...] = field(default=())
+    vocab_match: tuple[tuple[str, float], ...] = ()
+    alternatives: tuple[Reading, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ValueError(f"Query.role: {self.role!r} is not one of {ROLES}")
+        for w, p in self.vocab_match:
+            if not (0.0 <= p <= 1.0 + 1e-9):
+                raise ValueError(f"Query.vocab_match: p of {w!r} is {p}, not in [0, 1]")
+        if self.alternatives and abs(sum(r.p for r in self.alternatives) - 1.0) > 1e-6:
+            raise ValueError("Query.alternatives: the readings' p must sum to 1, not "
+                             f"{sum(r.p for r in self.alternatives)}")
+
+    @property
+    def readings(self) -> tuple[Reading, ...]:
+        """The weighted readings to marginalise over: :attr:`alternatives`, or this query alone
+        with p = 1."""
+        return self.alternatives or (Reading(replace(self, alternatives=()), 1.0),)
 
     @property
     def temporal_question(self) -> str:
@@ -72,6 +97,35 @@ class Query:
 
     def with_(self, **kw: object) -> Query:
         return replace(self, **kw)  # type: ignore[arg-type]
+
+    def to_dict(self) -> dict[str, object]:
+        """The query as JSON-ready data (``alternatives`` each with its ``p``)."""
+        d: dict[str, object] = {
+            "instruction": self.instruction, "verb": self.verb, "role": self.role,
+            "object_class": self.object_class, "attributes": list(self.attributes),
+            "ordinal": self.ordinal,
+            "relations": [{"kind": r.kind, "ref": r.ref.to_dict() if isinstance(r.ref, Query)
+                           else r.ref} for r in self.relations],
+            "vocab_match": [[w, round(p, 4)] for w, p in self.vocab_match]}
+        if self.alternatives:
+            d["alternatives"] = [{**r.query.to_dict(), "p": round(r.p, 4)}
+                                 for r in self.alternatives]
+        return d
+
+
+@dataclass(frozen=True, slots=True)
+class Reading:
+    """One reading of an instruction: a :class:`Query` (without alternatives) and its
+    probability ``p`` in [0, 1]."""
+
+    query: Query
+    p: float
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.p <= 1.0 + 1e-9):
+            raise ValueError(f"Reading.p: {self.p} is not in [0, 1]")
+        if self.query.alternatives:
+            raise ValueError("Reading.query: a reading has no alternatives of its own")
 
 
 # ------------------------------------------------------------------------------------------
