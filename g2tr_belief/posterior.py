@@ -37,7 +37,8 @@ from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
 from .verbs import VerbTable, default_table
 
-__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "segment_posterior",
+__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "mix_posteriors",
+           "segment_posterior",
            "segment_log_prior_terms", "verb_term", "ordinal_term", "time_term", "near_term",
            "source_term", "replaced_term", "order_term", "relation_terms", "UNSEEN"]
 
@@ -93,6 +94,8 @@ class Posterior:
     contributions: Mapping[str, NDArray[np.float64]]
     track_ids: tuple[int, ...]
     holders: Mapping[int, HolderBelief] = field(default_factory=dict)
+    #: for a query with several readings, each reading's probability and its own posterior
+    readings: tuple[tuple[float, Posterior], ...] = ()
 
     @property
     def box(self) -> tuple[float, float, float, float] | None:
@@ -522,6 +525,64 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     return Posterior(query=query, frame=frame, fps=fps, candidates=cands, target_p=target_p,
                      event_logp=event_lp, segment_p=tuple(seg_post), contributions=contributions,
                      track_ids=tuple(ids), holders=holders)
+
+
+def mix_posteriors(query: Query, weighted: Sequence[tuple[float, Posterior]],
+                   same_box_iou: float = 0.9) -> Posterior:
+    """The posterior of an instruction with several readings: each reading's posterior weighed
+    by the reading's probability (weights summing to 1).
+
+    A candidate's mass is its mass under each reading, weighed and summed (candidates whose
+    boxes coincide are one answer, as within a reading), so an object that is the answer under
+    both of two readings keeps its ``p`` and one that answers only the likelier loses the other's
+    share. The event-frame distribution is the mixture of the readings'; the named evidence
+    (``contributions``) is the likeliest reading's.
+    """
+    if not weighted:
+        raise ValueError("mix_posteriors: no readings")
+    tot = sum(w for w, _ in weighted)
+    if not math.isclose(tot, 1.0, abs_tol=1e-6):
+        raise ValueError(f"mix_posteriors: reading weights sum to {tot}, not 1")
+    top = max(weighted, key=lambda wp: wp[0])[1]
+    groups: list[dict[str, object]] = []
+    for w, post in weighted:
+        for c in post.candidates:
+            key: int | str = c.id
+            if c.box is None:
+                # boxless answers (gone, unseen) are one answer only when they are one object
+                g = next((g for g in groups if g["box"] is None and g["top"] == key), None)
+                if g is None:
+                    groups.append({"box": None, "carrier": c.carrier or GONE, "p": w * c.p,
+                                   "by": {key: w * c.p}, "top": key})
+                else:
+                    g["p"] = float(g["p"]) + w * c.p  # type: ignore[arg-type]
+                continue
+            _add(groups, key, c.carrier or GONE, c.box, w * c.p, same_box_iou)
+    groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
+    cands = tuple(Candidate(id=str(g["top"]), p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
+                            box=g["box"],  # type: ignore[arg-type]
+                            carrier=None if g["carrier"] == GONE else str(g["carrier"]))
+                  for g in groups if float(g["p"]) > 0)  # type: ignore[arg-type]
+    target_p: dict[int, float] = {}
+    for w, post in weighted:
+        for k, v in post.target_p.items():
+            target_p[k] = target_p.get(k, 0.0) + w * v
+    stack = np.array([math.log(w) + post.event_logp for w, post in weighted if w > 0])
+    event_lp = logsumexp(stack, axis=0) if len(stack) else top.event_logp
+    seg: list[list[object]] = []  # [segment, mass]; segments hold dicts, so no hashing
+    for w, post in weighted:
+        for sgm, m in post.segment_p:
+            hit = next((e for e in seg if e[0] is sgm or e[0] == sgm), None)
+            if hit is None:
+                seg.append([sgm, w * m])
+            else:
+                hit[1] = float(hit[1]) + w * m  # type: ignore[arg-type]
+    return Posterior(query=query, frame=top.frame, fps=top.fps, candidates=cands,
+                     target_p=target_p, event_logp=np.asarray(event_lp, dtype=np.float64),
+                     segment_p=tuple((e[0], float(e[1])) for e in seg),  # type: ignore[misc]
+                     contributions=top.contributions,
+                     track_ids=top.track_ids, holders=top.holders,
+                     readings=tuple((w, post) for w, post in weighted))
 
 
 def _add(groups: list[dict[str, object]], k: int, c: int | str, box: tuple[float, ...] | None,
