@@ -103,6 +103,10 @@ def _cmd_ground(a: argparse.Namespace) -> int:
         from g2tr_belief.belief import Belief
 
         print(Belief.from_log(log, cards, video_path=a.video).explain(query), file=sys.stderr)
+    elif a.explain and "calls" in out:
+        from g2tr_belief.active import format_calls
+
+        print(format_calls(out), file=sys.stderr)
     _emit(out, a.json)
     _sinks(a, log, query, a.video, cards)
     return 0

@@ -14,8 +14,8 @@ records)``). Both are found in the installed distributions' entry points, groups
     my-vlm = "my_package.observe:records"
 
 and ``g2tr ground --method mine`` / ``g2tr observe DIR --models my-vlm`` use it. The built-ins
-(``belief``, ``g2tr``, ``dtvg``; ``oracle``, ``simulated``, ``opencv``) are declared through the
-same groups in this project's ``pyproject.toml``; :data:`BUILTIN_METHODS` and
+(``belief``, ``belief-adaptive``, ``g2tr``, ``dtvg``; ``oracle``, ``simulated``, ``opencv``) are
+declared through the same groups in this project's ``pyproject.toml``; :data:`BUILTIN_METHODS` and
 :data:`BUILTIN_SOURCES` hold the same declarations, the fallback for a source checkout that was
 never (re)installed. Two distributions declaring one name differently is an error when that name
 is looked up (naming both), never a silent choice.
@@ -40,6 +40,7 @@ SOURCES_GROUP = "g2tr_belief.sources"
 #: The project's own methods, as declared in pyproject.toml (name -> ``module:attribute``).
 BUILTIN_METHODS: Mapping[str, str] = {
     "belief": "experiments.methods.belief:ground",
+    "belief-adaptive": "experiments.methods.adaptive:ground",
     "g2tr": "experiments.methods.g2tr:ground",
     "dtvg": "experiments.methods.g2tr:ground_dtvg",
 }

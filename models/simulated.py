@@ -647,13 +647,15 @@ class _Sim:
                              extra={STEP: "dtvg", "describer": ec.source,
                                     "describe_latency_s": dl}))
 
-    def dense(self) -> None:
+    def dense(self, frames: list[int] | None = None) -> None:
+        """The detector stream at ``frames`` (default: every ``dense_every``-th and the last)."""
         c = self.cards.grounder
         r = self.rng
         vocab = sorted(set(CLASSES) | set(self.classes))
-        frames = list(range(0, self.t.n_frames, c.dense_every))
-        if frames[-1] != self.t.current_frame:
-            frames.append(self.t.current_frame)
+        if frames is None:
+            frames = list(range(0, self.t.n_frames, c.dense_every))
+            if frames[-1] != self.t.current_frame:
+                frames.append(self.t.current_frame)
         for f in frames:
             found: list[_Raw] = []
             for oid in self.ids:

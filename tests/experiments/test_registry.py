@@ -91,7 +91,11 @@ def test_installed_metadata_matches_pyproject() -> None:
     if not any(g == registry.METHODS_GROUP for g, _ in eps):
         pytest.skip("the installed metadata predates the entry points: pip install -e . again")
     for group in (registry.METHODS_GROUP, registry.SOURCES_GROUP):
-        assert {n: v for (g, n), v in eps.items() if g == group} == _declared(group)
+        installed = {n: v for (g, n), v in eps.items() if g == group}
+        if installed != _declared(group) and installed.items() <= _declared(group).items():
+            pytest.skip("the installed metadata predates entry points added since: "
+                        "pip install -e . again")
+        assert installed == _declared(group)
     assert eps[("console_scripts", "g2tr")] == "experiments.cli:main"
 
 
@@ -99,7 +103,7 @@ def test_builtins_resolve_to_the_project_functions() -> None:
     assert registry.get_method("belief") is belief.ground
     assert registry.get_method("g2tr") is g2tr.ground
     assert registry.get_method("dtvg") is g2tr.ground_dtvg
-    assert registry.method_names()[:3] == ["belief", "dtvg", "g2tr"]
+    assert registry.method_names()[:4] == ["belief", "belief-adaptive", "dtvg", "g2tr"]
     assert registry.source_names()[:3] == ["oracle", "simulated", "opencv"]
     assert registry.get_source("simulated") is sources.simulated
     with pytest.raises(registry.RegistryError, match=r"unknown source 'nope' \(known: oracle, "
@@ -110,7 +114,7 @@ def test_builtins_resolve_to_the_project_functions() -> None:
 def test_builtins_without_any_installed_metadata(monkeypatch: pytest.MonkeyPatch) -> None:
     """A source checkout never installed: no entry points at all, the fallback still works."""
     monkeypatch.setattr(importlib.metadata, "entry_points", lambda **kw: ())
-    assert registry.method_names() == ["belief", "dtvg", "g2tr"]
+    assert registry.method_names() == ["belief", "belief-adaptive", "dtvg", "g2tr"]
     assert registry.get_method("dtvg") is g2tr.ground_dtvg
     assert registry.source_names() == ["oracle", "simulated", "opencv"]
 
@@ -131,7 +135,7 @@ def test_a_third_party_method_appears_in_g2tr_ground(third_party: Path, capsys) 
     code = main(["ground", str(DATA / "visible_pick.jsonl"), "--instruction", "x",
                  "--method", "nope"])
     assert code == 2
-    assert "unknown method 'nope' (known: belief, dtvg, first-box, g2tr)" in \
+    assert "unknown method 'nope' (known: belief, belief-adaptive, dtvg, first-box, g2tr)" in \
         capsys.readouterr().err
 
 
