@@ -10,7 +10,7 @@ of answers with IoU >= 0.7 (pixel-inclusive), percent; model seconds are the lat
 calls each method used, mean per query. The sweep runs the loop at several budgets; the point
 "at g2tr's budget" uses G2TR's measured model seconds per query as the budget.
 
-``python -m experiments.adaptive --pairs 155 --seeds 3`` writes
+``python -m experiments.adaptive --pairs 155 --seeds 1`` writes
 ``experiments/results/adaptive.json``, ``adaptive.md`` and ``adaptive.png`` (accuracy against
 model seconds per query).
 """
@@ -31,7 +31,7 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent / "results"
 #: (threshold, budget s) of the sweep; ``None`` budget: G2TR's measured model s per query.
 SWEEP: tuple[tuple[float, float | None], ...] = (
-    (0.9, 6.0), (0.9, 10.0), (0.9, 17.0), (0.9, 25.0), (0.9, None), (0.95, None))
+    (0.9, 6.0), (0.9, 10.0), (0.9, 17.0), (0.9, None), (0.95, None))
 #: The Table 1 row ``belief-adaptive``.
 ROW = (0.9, 17.0)
 

@@ -98,6 +98,13 @@ def _cmd_ground(a: argparse.Namespace) -> int:
     if cards is not None and _takes_cards(method):
         kwargs["cards"] = cards
     out = method(log, query, **kwargs)
+    clarified: list[Any] = []
+    while a.interactive and "clarify" in out and len(clarified) < 3:
+        ans = _ask_person(out["clarify"])
+        if ans is None:
+            break
+        clarified.append(ans)
+        out = method(log, query, **kwargs, clarified=tuple(clarified))
     _report_dropped(log, out)
     if a.explain and a.method == "belief":
         from g2tr_belief.belief import Belief
@@ -110,6 +117,30 @@ def _cmd_ground(a: argparse.Namespace) -> int:
     _emit(out, a.json)
     _sinks(a, log, query, a.video, cards)
     return 0
+
+
+def _ask_person(clarify: dict[str, Any]) -> Any:
+    """Ask the clarifying question on the terminal (stderr), read the answer from stdin: an
+    option's number or its words. ``None`` on an empty line or end of input."""
+    from g2tr_belief.clarify import ClarifyAnswer
+
+    opts = clarify["options"]
+    print(clarify["question"], file=sys.stderr)
+    for i, o in enumerate(opts, 1):
+        print(f"  {i}. {o['answer']}", file=sys.stderr)
+    while True:
+        print("> ", end="", file=sys.stderr, flush=True)
+        line = sys.stdin.readline()
+        text = line.strip().lower()
+        if not text:
+            return None
+        pick = next((o for i, o in enumerate(opts, 1)
+                     if text == str(i) or text == o["answer"].lower()), None)
+        if pick is None:
+            pick = next((o for o in opts if text in o["answer"].lower()), None)
+        if pick is not None:
+            return ClarifyAnswer(pick["answer"], tuple(pick["ids"]))
+        print(f"answer with 1..{len(opts)} or the words of an option", file=sys.stderr)
 
 
 def _emit(out: dict[str, Any], as_json: bool) -> None:
@@ -273,6 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--parser", choices=("rules", "embed"), default="rules")
     g.add_argument("--lenient", action="store_true", help="skip bad records, report them")
     g.add_argument("--explain", action="store_true", help="print the explanation on stderr")
+    g.add_argument("--interactive", action="store_true",
+                   help="when a clarifying question is worth asking, ask it on the terminal and "
+                        "answer again (methods that take clarified answers: belief)")
     g.add_argument("--json", action="store_true")
     _sink_args(g)
     g.set_defaults(fn=_cmd_ground)

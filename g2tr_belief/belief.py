@@ -31,6 +31,7 @@ from . import checkpoint
 from .appearance import FrameReader
 from .arrival import Arrival, arrivals, part_of
 from .checkpoint import CheckpointError, record_codec
+from .clarify import ClarifyAnswer, clarify_loglik
 from .containment import HolderBelief, containment_graph, infer_holders
 from .evidence import EvidenceState, EvidenceStore
 from .explain import format_explanation
@@ -208,16 +209,20 @@ class Belief:
         return self._evidence.hand_map(self._tracks.dense_frames)
 
     # ------------------------------------------------------------------ queries
-    def posterior(self, query: Query | str) -> Posterior:
-        """The answer to ``query`` (a parsed :class:`Query`, or an instruction to parse)."""
+    def posterior(self, query: Query | str,
+                  clarified: Sequence[ClarifyAnswer] = ()) -> Posterior:
+        """The answer to ``query`` (a parsed :class:`Query`, or an instruction to parse);
+        ``clarified``: the person's answers to clarifying questions (:mod:`.clarify`), taken as
+        identity evidence."""
         q = parse_instruction(query) if isinstance(query, str) else query
         self.advance()
         tracks = self.track_views()
         arr = self.arrivals(tracks)
         ev, v = self._evidence, self.video
+        ident = identity_loglik(tracks, q, ev.identity(self.cards))
+        ident.update(clarify_loglik(tracks, clarified))
         return answer_query(
-            q, tracks, self.segments(tracks, arr),
-            identity_loglik(tracks, q, ev.identity(self.cards)),
+            q, tracks, self.segments(tracks, arr), ident,
             ev.time_loglik(ev.question_for(q), self.cards, v.fps, v.n_frames), self.holders(tracks),
             frame=v.current_frame, n_frames=v.n_frames, fps=v.fps, params=self.params.posterior,
             sub_time_ll=ev.relation_time_logliks(q, self.cards, v.fps, v.n_frames),
