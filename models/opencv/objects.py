@@ -48,6 +48,9 @@ class ObjectBlob:
     ident : int
         The perception's identity of a stable object (the same in every frame it is reported
         in; see :mod:`models.opencv.epochs`); -1 for a per-frame detection (an object in motion).
+    held : bool
+        True when the box is where the object was followed to while a hand held it (template
+        matching, :mod:`models.opencv.stable`), not a segmentation of it.
     """
 
     box: tuple[float, float, float, float]
@@ -58,22 +61,24 @@ class ObjectBlob:
     appearance: NDArray[np.float64]
     occluded: bool = False
     ident: int = -1
+    held: bool = False
 
 
 def object_mask(evidence: NDArray[np.float32], table: NDArray[np.bool_],
                 arm: NDArray[np.bool_] | None = None, *, low: float = 0.55,
-                high: float = 1.0, min_area: int = 60) -> NDArray[np.int32]:
+                high: float = 1.0, min_area: int = 60, arm_margin: int = 5) -> NDArray[np.int32]:
     """Labelled object regions (h, w) int32 (0 = none) of one frame.
 
     Hysteresis on the median-filtered evidence: a region of pixels ``>= low`` (opened 3x3, closed
     with a 7 px disc) is kept when at least 15% of it is ``>= high``, it has ``min_area`` px and
     is at least 6 px across (thin strips along the table's far edge are not objects).
-    Arm pixels (dilated 5 px) are removed first.
+    Arm pixels (dilated ``arm_margin`` px) are removed first.
     """
     e = cv2.medianBlur(evidence, 5)
     keep = table.copy()
     if arm is not None and arm.any():
-        keep &= ~cv2.dilate(arm.astype(np.uint8), np.ones((11, 11), np.uint8)).astype(bool)
+        k = 2 * arm_margin + 1
+        keep &= ~cv2.dilate(arm.astype(np.uint8), np.ones((k, k), np.uint8)).astype(bool)
     lo = ((e >= low) & keep).astype(np.uint8)
     hi = (e >= high) & keep
     lo = cast("NDArray[np.uint8]", cv2.morphologyEx(lo, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)))

@@ -26,21 +26,24 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from g2tr_belief.observations import Detections, VideoInfo
 from g2tr_belief.geometry import box_iou
+from g2tr_belief.observations import Detections, VideoInfo
 
 from .background import gain_normalise, median_background, snapshot
 from .hands import HandFrame, detect_hands
 from .objects import ObjectBlob, describe, object_mask, split_regions
+from .params import PerceptionParams, load_params
 from .stable import stable_objects
 from .table import fit_wood, object_evidence, table_region, to_lab
 from .video import Clip, probe_fps, read_video
 
-__all__ = ["observe_video", "observe_clip", "Perception", "Interaction", "OBJECT_SOURCE",
-           "HAND_SOURCE"]
+__all__ = ["observe_video", "observe_clip", "prepare", "perceive", "perceive_hands", "Prepared",
+           "Perception", "Interaction", "OBJECT_SOURCE", "HAND_SOURCE", "DEFAULT_PARAMS"]
 
 OBJECT_SOURCE = "opencv-objects"
 HAND_SOURCE = "opencv-hands"
+#: The committed parameter set (``params.json``).
+DEFAULT_PARAMS = load_params()
 
 
 @dataclass(frozen=True, slots=True)
@@ -103,38 +106,94 @@ def _carry_occluded(prev: Sequence[ObjectBlob], cur: list[ObjectBlob],
     return out
 
 
-def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
-                 split_by_change: bool = True, carry: bool = True,
-                 stable: bool = True) -> Perception:
-    """Run the perception over a decoded clip; see the module docstring.
+@dataclass(frozen=True, slots=True)
+class Prepared:
+    """The stages of :func:`observe_clip` that the hand and object parameters do not change
+    (``decode`` and ``evidence`` of :mod:`.params`): what a parameter search caches per clip.
 
-    ``stable`` False switches from stable objects (:mod:`.stable`) to an independent
-    segmentation of every frame (the earlier method; ``split_by_change`` and ``carry`` switch
-    off its change-blob splitting and occlusion carry-over, for ablations).
+    Attributes
+    ----------
+    clip : Clip
+    norm : ndarray, shape (T, h, w, 3), uint8
+        Gain-normalised processed frames (BGR).
+    labs : list of ndarray, shape (h, w, 3), float32
+        The same in Lab.
+    change : list of ndarray, shape (h, w), float32
+        Change evidence of each frame against the clip's reference.
+    evs : list of ndarray, shape (h, w), float32
+        Object evidence of each frame against its own surface model.
+    grays : list of ndarray, shape (h, w), float32
+        Blurred grey frames (for motion).
+    table : ndarray, shape (h, w), bool
+    chroma : ndarray, shape (2,)
+        The surface's (a, b) chroma.
+    seconds : float
+        Wall time of these stages.
     """
+
+    clip: Clip
+    norm: NDArray[np.uint8]
+    labs: list[NDArray[np.float32]]
+    change: list[NDArray[np.float32]]
+    evs: list[NDArray[np.float32]]
+    grays: list[NDArray[np.float32]]
+    table: NDArray[np.bool_]
+    chroma: NDArray[np.float64]
+    seconds: float
+
+
+def prepare(clip: Clip, params: PerceptionParams = DEFAULT_PARAMS) -> Prepared:
+    """Reference, surface model, table, gain normalisation and per-frame evidence of a clip."""
     t0 = time.perf_counter()
     frames = clip.frames
     ref = median_background(frames)
     ref_lab = to_lab(ref)
-    wood = fit_wood(ref_lab)
+    wood = fit_wood(ref_lab, chroma_radius=params.wood_chroma_radius, sigma=params.wood_sigma)
     table = table_region(wood.mask)
-    gain_region = wood.mask
     norm = np.empty_like(frames)
     labs: list[NDArray[np.float32]] = []
-    hands: list[HandFrame] = []
-    prev_gray: NDArray[np.float32] | None = None
+    change: list[NDArray[np.float32]] = []
+    evs: list[NDArray[np.float32]] = []
+    grays: list[NDArray[np.float32]] = []
     for i, f in enumerate(frames):
-        g, _ = gain_normalise(f, ref, gain_region)
+        g, _ = gain_normalise(f, ref, wood.mask)
         norm[i] = g
         lab = to_lab(g)
         labs.append(lab)
-        change = object_evidence(lab, ref_lab)
-        gray = cast("NDArray[np.float32]",
-                    cv2.GaussianBlur(cv2.cvtColor(g, cv2.COLOR_BGR2GRAY).astype(np.float32),
-                                     (5, 5), 0))
-        motion = None if prev_gray is None else np.abs(gray - prev_gray) > 18
-        prev_gray = gray
-        hands.append(detect_hands(change, g, table, motion))
+        change.append(object_evidence(lab, ref_lab))
+        evs.append(object_evidence(lab, fit_wood(lab, chroma=wood.chroma,
+                                                 chroma_radius=params.wood_chroma_radius,
+                                                 sigma=params.wood_sigma)))
+        grays.append(cast("NDArray[np.float32]",
+                          cv2.GaussianBlur(cv2.cvtColor(g, cv2.COLOR_BGR2GRAY).astype(np.float32),
+                                           (5, 5), 0)))
+    return Prepared(clip=clip, norm=norm, labs=labs, change=change, evs=evs, grays=grays,
+                    table=table, chroma=wood.chroma, seconds=time.perf_counter() - t0)
+
+
+def perceive_hands(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS
+                   ) -> list[HandFrame]:
+    """The ``hands`` stage: arm mask and hand boxes of every processed frame."""
+    hands: list[HandFrame] = []
+    for i in range(len(prep.norm)):
+        motion = (None if i == 0
+                  else np.abs(prep.grays[i] - prep.grays[i - 1]) > params.motion_threshold)
+        hands.append(detect_hands(prep.change[i], prep.norm[i], prep.table, motion,
+                                  threshold=params.hand_threshold,
+                                  min_area=params.hand_min_area,
+                                  min_table_area=params.hand_min_table_area,
+                                  neck_px=params.hand_neck_px))
+    return hands
+
+
+def perceive(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS, *,
+             hand_gap_s: float = 0.3, min_hand_px: int = 80, split_by_change: bool = True,
+             carry: bool = True, stable: bool = True) -> Perception:
+    """The ``hands`` and ``objects`` stages on a :class:`Prepared` clip; see the module
+    docstring and :func:`observe_clip`."""
+    t0 = time.perf_counter()
+    clip, norm, table = prep.clip, prep.norm, prep.table
+    hands = perceive_hands(prep, params)
     on_table = np.array([(h.arm & table).sum() >= min_hand_px for h in hands])
     step = max(1, int(np.median(np.diff(clip.indices)))) if len(clip.indices) > 1 else 1
     gap = max(1, int(round(hand_gap_s * clip.fps / step)))
@@ -143,7 +202,7 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
     quiet = ~on_table
     win = max(2, int(round(1.0 * clip.fps / step)))
     inter: list[Interaction] = []
-    t = len(frames)
+    t = len(norm)
     for k, (a, b) in enumerate(segs):
         lo = segs[k - 1][1] + 1 if k > 0 else 0
         hi = segs[k + 1][0] - 1 if k + 1 < len(segs) else t - 1
@@ -164,14 +223,41 @@ def observe_clip(clip: Clip, *, hand_gap_s: float = 0.3, min_hand_px: int = 80,
             change_mask = m.astype(bool)
         inter.append(Interaction(start=int(clip.indices[a]), end=int(clip.indices[b]),
                                  change=change_mask))
+    seg = {"low": params.obj_low, "high": params.obj_high, "arm_margin": params.obj_arm_margin_px}
     if stable:
-        objects = stable_objects(norm, labs, [h.arm for h in hands], table, wood.chroma,
-                                 fps=clip.fps, step=step)
+        objects = stable_objects(norm, prep.labs, [h.arm for h in hands], table, prep.chroma,
+                                 fps=clip.fps, step=step, min_area=params.min_area,
+                                 cover_px=params.cover_px, clear_px=params.clear_px,
+                                 inner_max=params.inner_max, changed_max=params.changed_max,
+                                 covered_min=params.covered_min, return_s=params.return_s,
+                                 end_iou=params.end_iou, wood_low=params.wood_low,
+                                 wood_share=params.wood_share, promote_iou=params.promote_iou,
+                                 moved_max=params.moved_max, seg=seg, evs=prep.evs,
+                                 follow_held=bool(params.follow_held),
+                                 match_min=params.match_min, follow_px=params.follow_px,
+                                 follow_s=params.follow_s, same_app_min=params.same_app_min)
     else:
-        objects = _per_frame_objects(norm, labs, hands, table, wood.chroma, inter, clip.indices,
-                                     split_by_change, carry)
+        objects = _per_frame_objects(norm, prep.labs, hands, table, prep.chroma, inter,
+                                     clip.indices, split_by_change, carry)
     return Perception(clip=clip, table=table, hands=tuple(hands), objects=tuple(objects),
-                      interactions=tuple(inter), seconds=time.perf_counter() - t0)
+                      interactions=tuple(inter),
+                      seconds=prep.seconds + time.perf_counter() - t0)
+
+
+def observe_clip(clip: Clip, *, params: PerceptionParams | None = None,
+                 hand_gap_s: float = 0.3, min_hand_px: int = 80,
+                 split_by_change: bool = True, carry: bool = True,
+                 stable: bool = True) -> Perception:
+    """Run the perception over a decoded clip; see the module docstring.
+
+    ``params`` (default: the committed ``params.json``) holds every tunable number.
+    ``stable`` False switches from stable objects (:mod:`.stable`) to an independent
+    segmentation of every frame (the earlier method; ``split_by_change`` and ``carry`` switch
+    off its change-blob splitting and occlusion carry-over, for ablations).
+    """
+    p = DEFAULT_PARAMS if params is None else params
+    return perceive(prepare(clip, p), p, hand_gap_s=hand_gap_s, min_hand_px=min_hand_px,
+                    split_by_change=split_by_change, carry=carry, stable=stable)
 
 
 def _per_frame_objects(norm: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]],
@@ -205,7 +291,8 @@ AUTO_RATE_HZ = 7.5
 
 
 def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None = None,
-                  stride: int | None = None) -> tuple[VideoInfo, list[Detections]]:
+                  stride: int | None = None, params: PerceptionParams | None = None
+                  ) -> tuple[VideoInfo, list[Detections]]:
     """Observe a video file with the OpenCV models.
 
     Parameters
@@ -215,10 +302,10 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
     rng : numpy.random.Generator, optional
         Unused: the perception is deterministic; accepted for the models' common signature.
     stride : int, optional
-        Process every ``stride``-th frame (plus the last one). Default: about
-        :data:`AUTO_RATE_HZ` processed frames per second, ``max(1, round(fps / 7.5))`` (4 at
-        30 fps), which keeps the 22 real clips of the development split near a minute and a half
-        on one core.
+        Process every ``stride``-th frame (plus the last one). Default: about ``rate_hz`` of
+        ``params`` processed frames per second, ``max(1, round(fps / 7.5))`` (4 at 30 fps).
+    params : PerceptionParams, optional
+        Every tunable number (default: the committed ``params.json``).
 
     Returns
     -------
@@ -229,7 +316,8 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
         class guesses; extra keys ``colors`` (list of lists of str), ``appearance`` (list of
         51-float lists), ``occluded`` (list of bool), ``ids`` (list of int: the perception's
         identity of a stable object, the same in every frame it is reported in, -1 for an object
-        seen in motion)) then one ``source="opencv-hands"`` record
+        seen in motion), ``held`` (list of bool: the box is where a held object was followed
+        to)) then one ``source="opencv-hands"`` record
         (label "hand"). Boxes are in the clip's own px; ``latency_s`` is the perception's wall time
         per processed frame.
 
@@ -239,10 +327,11 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
         When the file cannot be read (missing, not a video, truncated).
     """
     del rng
+    p = DEFAULT_PARAMS if params is None else params
     if stride is None:
-        stride = max(1, round(probe_fps(path) / AUTO_RATE_HZ))
-    clip = read_video(path, stride=stride)
-    per = observe_clip(clip)
+        stride = max(1, round(probe_fps(path) / p.rate_hz))
+    clip = read_video(path, stride=stride, max_width=p.max_width)
+    per = observe_clip(clip, params=p)
     return to_records(per)
 
 
@@ -265,7 +354,8 @@ def to_records(per: Perception) -> tuple[VideoInfo, list[Detections]]:
             extra={"colors": [list(o.colors) for o in objs],
                    "appearance": [[round(float(v), 4) for v in o.appearance] for o in objs],
                    "occluded": [bool(o.occluded) for o in objs],
-                   "ids": [int(o.ident) for o in objs]}))
+                   "ids": [int(o.ident) for o in objs],
+                   "held": [bool(o.held) for o in objs]}))
         h = per.hands[i]
         hb = clip.to_clip_px(h.boxes)
         okh = (hb[:, 2] > hb[:, 0]) & (hb[:, 3] > hb[:, 1])

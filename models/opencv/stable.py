@@ -33,10 +33,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+
+from g2tr_belief.geometry import box_iou
 
 from .objects import ObjectBlob, describe, object_mask, split_regions
 from .table import fit_wood, object_evidence
@@ -75,6 +78,58 @@ class _Track:
     gone_at: int = -1  # processed frame of its death, -1 while alive
     last_seen: int = 0
     clean_at: int = -1  # last processed frame it was seen with no arm near
+    tmpl: NDArray[np.float32] | None = None  # grey picture over its box, for following it
+    held: tuple[float, float, float, float] | None = None  # where it was last followed to
+    held_at: int = -1
+    follow_n: int = 0
+    anchor_at: int = 0  # processed frame from which its current mask and box hold
+
+
+def _template(gray: NDArray[np.float32], box: tuple[float, float, float, float],
+              min_std: float = 8.0) -> NDArray[np.float32] | None:
+    """The grey picture of ``box`` for template matching, or None when it is too flat to
+    follow (a kraft cup on wood: grey level std below ``min_std``)."""
+    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    t = gray[y1:y2, x1:x2]
+    if t.shape[0] < 8 or t.shape[1] < 8 or float(t.std()) < min_std:
+        return None
+    return t.copy()
+
+
+def _follow(tr: _Track, gray: NDArray[np.float32], radius: float,
+            match_min: float) -> tuple[tuple[float, float, float, float], float] | None:
+    """Where the track's template best matches (normalised cross-correlation) within
+    ``radius`` px (at least the object's own size) of where it was last seen or followed to;
+    None below ``match_min``."""
+    if tr.tmpl is None:
+        return None
+    th, tw = tr.tmpl.shape
+    bx = tr.held if tr.held is not None else tr.blob.box
+    r = max(radius, float(max(th, tw)))
+    h, w = gray.shape
+    x0, y0 = max(0, int(bx[0] - r)), max(0, int(bx[1] - r))
+    x1, y1 = min(w, int(bx[0] + tw + r)), min(h, int(bx[1] + th + r))
+    if x1 - x0 < tw or y1 - y0 < th:
+        return None
+    res = cv2.matchTemplate(gray[y0:y1, x0:x1], tr.tmpl, cv2.TM_CCOEFF_NORMED)
+    _, mx, _, loc = cv2.minMaxLoc(res)
+    if not np.isfinite(mx) or mx < match_min:
+        return None
+    return (float(x0 + loc[0]), float(y0 + loc[1]), float(x0 + loc[0] + tw),
+            float(y0 + loc[1] + th)), float(mx)
+
+
+def _displaced(a: tuple[float, ...], b: tuple[float, ...], share: float = 0.3) -> bool:
+    """Centres of boxes ``a`` and ``b`` further apart than ``share`` of ``b``'s larger side."""
+    ca = ((a[0] + a[2]) / 2, (a[1] + a[3]) / 2)
+    cb = ((b[0] + b[2]) / 2, (b[1] + b[3]) / 2)
+    return float(np.hypot(ca[0] - cb[0], ca[1] - cb[1])) > share * max(b[2] - b[0], b[3] - b[1])
+
+
+def _box_share(box: tuple[float, ...], mask: BoolImg) -> float:
+    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    sub = mask[max(0, y1):y2, max(0, x1):x2]
+    return float(sub.mean()) if sub.size else 0.0
 
 
 def _changed(lab: NDArray[np.float32], picture: NDArray[np.float32], sl: Slice2) -> BoolImg:
@@ -89,10 +144,10 @@ def _mask_iou(a: BoolImg, b: BoolImg) -> float:
 
 def _proposals(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
                table: BoolImg, explained: BoolImg, table_area: float,
-               min_area: int) -> list[_Proposal]:
+               min_area: int, seg: dict[str, float] | None = None) -> list[_Proposal]:
     """Object regions of one frame (its evidence against its wood ``ev`` (h, w)) that no
-    stable object explains."""
-    labels = object_mask(ev, table, arm, min_area=min_area)
+    stable object explains; ``seg`` holds :func:`object_mask`'s ``low``/``high``/``arm_margin``."""
+    labels = object_mask(ev, table, arm, min_area=min_area, **_seg_kw(seg))
     if explained.any():
         taken = cv2.dilate(explained.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
         free = cv2.morphologyEx(((labels > 0) & ~taken).astype(np.uint8), cv2.MORPH_OPEN,
@@ -105,7 +160,7 @@ def _proposals(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
             if area < min_area or min(w, h) < 6:
                 continue
             sub = lab_cc[y:y + h, x:x + w] == k
-            if (ev[y:y + h, x:x + w][sub] >= 1.0).sum() < 0.15 * area:
+            if (ev[y:y + h, x:x + w][sub] >= _seg_kw(seg)["high"]).sum() < 0.15 * area:
                 continue
             j += 1
             labels[y:y + h, x:x + w][sub] = j
@@ -119,6 +174,13 @@ def _proposals(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
         m = labels == k
         out.append(_Proposal(mask=m, sl=_crop(m, 6), blob=b))
     return out
+
+
+def _seg_kw(seg: dict[str, float] | None) -> dict[str, Any]:
+    """object_mask's keyword arguments from a ``seg`` dict (defaults where absent)."""
+    seg = seg or {}
+    return {"low": float(seg.get("low", 0.55)), "high": float(seg.get("high", 1.0)),
+            "arm_margin": int(seg.get("arm_margin", 5))}
 
 
 def _table_top(table: BoolImg) -> NDArray[np.int64]:
@@ -138,13 +200,13 @@ def _edge_strip(box: tuple[float, float, float, float], top: NDArray[np.int64],
     return bool(y1 <= int(top[x1:x2].min()) + touch_px)
 
 
-def _refit(lab: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg, table: BoolImg,
-           chroma: NDArray[np.float64], mask: BoolImg, others: BoolImg, table_area: float,
-           min_area: int) -> ObjectBlob | None:
-    """The object of ``mask`` as this frame's segmentation shows it (other objects' masks taken
-    out), or None when that region does not overlap ``mask`` by IoU >= 0.5."""
-    ev = object_evidence(lab, fit_wood(lab, chroma=chroma))
-    labels = object_mask(ev, table, arm, min_area=min_area)
+def _refit(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg, table: BoolImg,
+           mask: BoolImg, others: BoolImg, table_area: float,
+           min_area: int, seg: dict[str, float] | None = None) -> ObjectBlob | None:
+    """The object of ``mask`` as this frame's segmentation (its evidence ``ev`` against its
+    wood) shows it, other objects' masks taken out, or None when that region does not overlap
+    ``mask`` by IoU >= 0.5."""
+    labels = object_mask(ev, table, arm, min_area=min_area, **_seg_kw(seg))
     taken = cv2.dilate(others.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
     region = (labels > 0) & ~taken
     n, cc = cv2.connectedComponents(region.astype(np.uint8), connectivity=8)
@@ -207,6 +269,49 @@ def _confirm_at_end(out: list[list[ObjectBlob]], hist: Sequence[Sequence[_Propos
     return next_id
 
 
+def _held(tr: _Track, f: tuple[tuple[float, float, float, float], float],
+          i: int) -> ObjectBlob:
+    """The blob of a track followed to ``f`` (box, match score) in processed frame ``i``."""
+    tr.held, tr.held_at = f[0], i
+    tr.follow_n += 1
+    return replace(tr.blob, box=f[0], occluded=False, held=True,
+                   score=float(tr.blob.score * f[1]))
+
+
+def _same_object(tracks: Sequence[_Track], q: _Proposal, i: int, max_gap: int,
+                 max_follow: int, same_app_min: float) -> _Track | None:
+    """The track a new promotion ``q`` continues: one followed (held) to where ``q`` is, in
+    this or the last ``max_gap`` processed frames; else one that looks the same (appearance
+    Bhattacharyya coefficient >= ``same_app_min``) and is gone either from (nearly) where ``q``
+    is, at most ``max_gap`` frames ago (a turned object), or while it was being followed, at
+    most ``max_follow`` frames ago (carried out of view and put down here)."""
+    for old in tracks:
+        if old.held is not None and i - old.held_at <= max_gap \
+                and box_iou(old.held, q.blob.box) >= 0.3:
+            return old
+    for old in tracks:
+        if old.gone_at < 0:
+            continue
+        near = i - old.gone_at <= max_gap and box_iou(old.blob.box, q.blob.box) >= 0.3
+        carried = old.held is not None and i - old.gone_at <= max_follow
+        if (near or carried) and \
+                float(np.sqrt(old.blob.appearance * q.blob.appearance).sum()) >= same_app_min:
+            return old
+    return None
+
+
+def _reanchor(old: _Track, new: _Track, out: list[list[ObjectBlob]], i: int) -> None:
+    """``old`` takes ``new``'s mask, picture and box from processed frame ``i - 1`` on, keeping
+    its identity; its reports in frames ``i - 1`` and ``i`` become the new blob."""
+    old.mask, old.sl, old.picture, old.strong = new.mask, new.sl, new.picture, new.strong
+    old.tmpl, old.held, old.follow_n = new.tmpl, None, 0
+    old.gone_at, old.miss, old.last_seen, old.clean_at = -1, 0, i, -1
+    old.anchor_at = i - 1
+    old.blob = replace(new.blob, ident=old.ident)
+    for g in (i - 1, i):
+        out[g] = [b for b in out[g] if b.ident != old.ident] + [old.blob]
+
+
 def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]],
                    arms: Sequence[BoolImg], table: BoolImg,
                    chroma: NDArray[np.float64], *, min_area: int = 60,
@@ -214,7 +319,12 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                    changed_max: float = 0.3, covered_min: float = 0.7,
                    return_s: float = 1.0, fps: float = 30.0, step: int = 1,
                    end_iou: float = 0.7, wood_low: float = 0.55,
-                   wood_share: float = 0.5) -> list[tuple[ObjectBlob, ...]]:
+                   wood_share: float = 0.5, promote_iou: float = 0.6, moved_max: float = 0.15,
+                   seg: dict[str, float] | None = None,
+                   evs: Sequence[NDArray[np.float32]] | None = None,
+                   follow_held: bool = False, match_min: float = 0.45,
+                   follow_px: float = 40.0, follow_s: float = 10.0,
+                   same_app_min: float = 0.8) -> list[tuple[ObjectBlob, ...]]:
     """Objects of every processed frame; see the module docstring.
 
     Parameters
@@ -254,6 +364,26 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         At the clip's end, a proposal of the last frame found again, unchanged, in the frames
         just before it (mask IoU >= ``end_iou`` frame to frame) is an object, an arm near it or
         not (:func:`_confirm_at_end`).
+    promote_iou, moved_max : float
+        A proposal is confirmed by the next frame's proposal of mask IoU >= ``promote_iou`` when
+        at most ``moved_max`` of its pixels changed between the two frames.
+    seg : dict, optional
+        ``low``, ``high``, ``arm_margin`` of :func:`models.opencv.objects.object_mask`.
+    follow_held, match_min, follow_px, follow_s : bool, float, float, float
+        When ``follow_held``, an object that leaves its place under or with the arm is followed
+        by template matching (its grey picture, normalised cross-correlation at least
+        ``match_min``, searched within ``follow_px`` px, or its own size, of where it was last
+        seen) for at most ``follow_s`` s, reported there with ``held`` set; put down and
+        promoted again where it was followed to, it keeps its identity (a moved, poured-from or
+        rotated object is one track, not one that vanishes and one that appears).
+    same_app_min : float
+        With ``follow_held``, a promotion overlapping (box IoU >= 0.3) an object gone for at
+        most ``return_s`` s whose appearance it shares (Bhattacharyya coefficient at least this)
+        is that object, turned or disturbed in place.
+    evs : sequence of ndarray, shape (h, w), float32, optional
+        Per frame, the object evidence against that frame's own wood
+        (``object_evidence(lab, fit_wood(lab, chroma=chroma))``), when already computed (a
+        parameter search caches it); computed here otherwise.
 
     Returns
     -------
@@ -271,12 +401,17 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
     hist: list[list[_Proposal]] = []  # per processed frame, its proposals not promoted
     prev_lab: NDArray[np.float32] | None = None
     next_id = 0
+    ev_all: list[NDArray[np.float32]] = []
+    max_follow = max(1, int(round(follow_s * fps / max(1, step))))
     for i in range(t):
         lab, frame, arm = labs[i], frames[i], arms[i]
+        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY).astype(np.float32)
         armd = cv2.dilate(arm.astype(np.uint8), k_cover).astype(bool)
         near = cv2.dilate(arm.astype(np.uint8), k_clear).astype(bool)
         explained = np.zeros(table.shape, bool)
-        ev = object_evidence(lab, fit_wood(lab, chroma=chroma))
+        ev = (object_evidence(lab, fit_wood(lab, chroma=chroma)) if evs is None
+              else evs[i])
+        ev_all.append(ev)
         ev_m = cv2.medianBlur(ev, 5)
         # 3. judge the stable objects against their pictures
         for tr in tracks:
@@ -287,9 +422,16 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
             vis = m & ~armd[tr.sl]
             nv = int(vis.sum())
             if nv < (1.0 - covered_min) * n:
-                out[i].append(replace(tr.blob, occluded=True))
                 explained[tr.sl] |= m
                 tr.miss = 0
+                if follow_held:
+                    f = _follow(tr, gray, follow_px, match_min)
+                    # lifted with the hand: found away from its place, inside the arm's mask
+                    if f is not None and _displaced(f[0], tr.blob.box) \
+                            and _box_share(f[0], armd) >= 0.3 and _box_share(f[0], table) >= 0.5:
+                        out[i].append(_held(tr, f, i))
+                        continue
+                out[i].append(replace(tr.blob, occluded=True))
                 continue
             same = ~_changed(lab, tr.picture, tr.sl)
             ok = (same & vis).sum() >= (1.0 - changed_max) * nv
@@ -303,11 +445,19 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
             explained[tr.sl] |= m & (same | armd[tr.sl])
             if ok:
                 tr.miss = 0
+                tr.held, tr.follow_n = None, 0
                 tr.last_seen = i
                 if not (m & near[tr.sl]).any():
                     tr.clean_at = i
                 out[i].append(replace(tr.blob, occluded=nv < 0.75 * n))
             else:
+                if follow_held and tr.follow_n < max_follow:
+                    f = _follow(tr, gray, follow_px, match_min)
+                    if f is not None and _displaced(f[0], tr.blob.box) \
+                            and _box_share(f[0], table) >= 0.5:
+                        tr.miss = 0
+                        out[i].append(_held(tr, f, i))
+                        continue
                 tr.miss += 1
                 if tr.miss >= 2:
                     tr.gone_at = i
@@ -315,7 +465,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                     out[i].append(tr.blob)
         # 1. proposals of what is left; a change inside an object (water poured into a cup, a
         # shadow, a turned label) is that object's business, not a new object
-        props = _proposals(ev, frame, arm, table, explained, table_area, min_area)
+        props = _proposals(ev, frame, arm, table, explained, table_area, min_area, seg)
         if props:
             inside = np.zeros(table.shape, bool)
             for tr in tracks:
@@ -330,7 +480,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 if p.near_arm or (p.mask & near).any():
                     continue
                 moved = _changed(lab, prev_lab[p.sl], p.sl) & p.mask[p.sl]
-                if moved.sum() > 0.15 * p.mask.sum():
+                if moved.sum() > moved_max * p.mask.sum():
                     continue
                 best, bj = 0.0, -1
                 for j, q in enumerate(props):
@@ -339,13 +489,20 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                     v = _mask_iou(p.mask, q.mask)
                     if v > best:
                         best, bj = v, j
-                if best < 0.6:
+                if best < promote_iou:
                     continue
                 used.add(bj)
                 q = props[bj]
                 tr = _Track(ident=-1, blob=q.blob, mask=q.mask, sl=q.sl,
                             picture=lab[q.sl].copy(), last_seen=i,
-                            strong=q.mask[q.sl] & (cv2.medianBlur(ev[q.sl], 5) >= 1.0))
+                            strong=q.mask[q.sl] & (cv2.medianBlur(ev[q.sl], 5) >= 1.0),
+                            tmpl=_template(gray, q.blob.box) if follow_held else None,
+                            anchor_at=i - 1)
+                if follow_held:
+                    old = _same_object(tracks, q, i, max_gap, max_follow, same_app_min)
+                    if old is not None:
+                        _reanchor(old, tr, out, i)
+                        continue
                 # 5. an object back from under an undetected hand takes its identity back
                 back = None
                 for old in tracks:
@@ -389,11 +546,11 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         for o in tracks:
             if o is not tr and o.ident >= 0 and any(b.ident == o.ident for b in out[g]):
                 others |= o.mask
-        blob = _refit(labs[g], frames[g], arms[g], table, chroma, tr.mask, others, table_area,
-                      min_area)
+        blob = _refit(ev_all[g], frames[g], arms[g], table, tr.mask, others, table_area,
+                      min_area, seg)
         if blob is None:
             continue
-        for k in range(t):
-            out[k] = [replace(blob, ident=tr.ident, occluded=b.occluded) if b.ident == tr.ident
-                      else b for b in out[k]]
+        for k in range(tr.anchor_at, t):
+            out[k] = [replace(blob, ident=tr.ident, occluded=b.occluded)
+                      if b.ident == tr.ident and not b.held else b for b in out[k]]
     return [tuple(o) for o in out]
