@@ -9,19 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
-from models.opencv import (
-    VideoReadError,
-    color_names,
-    detect_hands,
-    fit_wood,
-    object_evidence,
-    observe_clip,
-    observe_video,
-    read_video,
-    table_region,
-    to_lab,
-    to_records,
-)
+from models.opencv import (VideoReadError, color_names, detect_hands, fit_wood, object_evidence,
+                           observe_clip, observe_video, read_video, table_region, to_lab,
+                           to_records)
 from models.opencv.objects import describe, object_mask, split_regions
 from models.opencv.video import Clip
 
