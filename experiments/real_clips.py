@@ -21,7 +21,7 @@ speed (CPU seconds a clip and processed frames per CPU second per resolution, on
 Writes ``experiments/results/real_clips.csv`` (one row per protocol and item) and
 ``real_clips.md``.
 
-``python -m experiments.real_clips [--no-nuisance] [--no-speed] [--no-write]``
+``python -m experiments.real_clips [--nuisance mirror,...|none] [--no-speed] [--no-write]``
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ def _size(path: Path) -> tuple[int, int]:
         cap.release()
 
 
-def run_real_clips(*, nuisance: bool = True, speed: bool = True,
+def run_real_clips(*, nuisance: Sequence[str] = NUISANCES, speed: bool = True,
                    write: bool = True) -> dict[str, Any]:
     """The whole protocol (see the module docstring); returns its figures and rows."""
     cs = {c.name: c for c in corpora()}
@@ -129,15 +129,16 @@ def run_real_clips(*, nuisance: bool = True, speed: bool = True,
             rows += evaluate(c, c.clips(), _fitted(f"{name}-all"), "in-fold:all",
                              f"fitted/{name}-all.json")
     if nuisance:
-        for kind in NUISANCES:
+        for kind in nuisance:
             for c in cs.values():
                 rows += evaluate(c, c.clips(), p_all, f"nuisance:{kind}",
                                  "fitted/authors-all.json", nuisance=kind)
     out = summarise(rows, cs, folds)
     if speed:
         out["speed"] = measure_speed(cs, p_all)
-    out["command"] = "python -m experiments.real_clips" + ("" if nuisance else " --no-nuisance") \
-                     + ("" if speed else " --no-speed")
+    nu = "" if tuple(nuisance) == NUISANCES else \
+        f" --nuisance {','.join(nuisance) if nuisance else 'none'}"
+    out["command"] = "python -m experiments.real_clips" + nu + ("" if speed else " --no-speed")
     out["rows"] = rows
     if write:
         _write(out)
@@ -193,7 +194,15 @@ def summarise(rows: Sequence[dict[str, Any]], cs: dict[str, Corpus],
             nuis.setdefault(kind, {})[cname] = {"changed": len(changed), "n": len(s),
                                                "right": sum(bool(r["right"]) for r in s),
                                                "ids": changed}
-    return {"totals": totals, "calibration": cal, "nuisance": nuis,
+    parse = _parse()
+    kinds: dict[str, dict[str, list[int]]] = {}
+    for r in heldout:
+        q = parse(r["instruction"])
+        verb = f"{q.verb or 'none'}/{q.role}" if getattr(q, "role", None) else str(q.verb)
+        k = kinds.setdefault(r["corpus"], {}).setdefault(verb, [0, 0])
+        k[0] += bool(r["right"])
+        k[1] += 1
+    return {"totals": totals, "calibration": cal, "nuisance": nuis, "kinds": kinds,
             "folds": [list(f) for f in folds]}
 
 
@@ -276,6 +285,11 @@ def _write(out: dict[str, Any]) -> None:
                  f"alone (the other direction of leave-one-source-out): {_fmt(t[k])}.")
     L += ["", "Folds (by clip, balanced by items): " + "; ".join(
         f"{k}: {', '.join(Path(v).stem for v in f)}" for k, f in enumerate(out["folds"])), ""]
+    L += ["## Held out, by the kind of instruction (the rule parser's verb / role)", "",
+          "| corpus | kind | right |", "|---|---|---|"]
+    for c, d in out["kinds"].items():
+        L += [f"| {c} | {k} | {v[0]}/{v[1]} |" for k, v in sorted(d.items())]
+    L.append("")
     L += ["## Reliability of p (held out)", ""]
     for name, c in out["calibration"].items():
         L.append(f"{name}: {c['n']} items, ECE {c['ece']}, mean p of right answers "
@@ -313,13 +327,18 @@ def _write(out: dict[str, Any]) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.real_clips", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--no-nuisance", action="store_true")
+    ap.add_argument("--nuisance", default=",".join(NUISANCES),
+                    help=f"comma-separated nuisance transforms, or none (default: all of "
+                         f"{', '.join(NUISANCES)})")
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--no-write", action="store_true")
     a = ap.parse_args(argv)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    out = run_real_clips(nuisance=not a.no_nuisance, speed=not a.no_speed,
-                         write=not a.no_write)
+    kinds = [] if a.nuisance == "none" else a.nuisance.split(",")
+    bad = [k for k in kinds if k not in NUISANCES]
+    if bad:
+        ap.error(f"--nuisance: unknown {bad}")
+    out = run_real_clips(nuisance=kinds, speed=not a.no_speed, write=not a.no_write)
     for k, v in out["totals"].items():
         print(f"{k}: {_fmt(v)}")
     for k, v in out["calibration"].items():

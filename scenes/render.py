@@ -9,6 +9,10 @@ levels, windows of one pre-drawn noise field shifted per frame), and the lossy `
 (MPEG-4 part 2, OpenCV's default bit rate) as compression. A per-frame JPEG round trip at a
 seeded quality (80-92) exists in :class:`_Painter` (``jpeg=True``) but is off: it halves the
 rendering speed and adds little beyond the codec's own blocking.
+
+A harsher camera can be asked for with :class:`Camera` (``render(..., camera=Camera(...))``): extra
+sensor noise, defocus blur and a stronger, faster lighting change, all seeded by the scene's seed
+and the frame index. It is off by default, so renders without it are unchanged.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
@@ -27,18 +32,67 @@ from .appearance import draw_hands, silhouette, sprite, sprite_kind, table_textu
 from .script import Script, load_script
 from .world import World, simulate
 
-__all__ = ["render", "cli_render", "render_frames", "truth_dict", "TRUTH_FORMAT"]
+__all__ = ["render", "cli_render", "render_frames", "truth_dict", "TRUTH_FORMAT", "Camera"]
 
 TRUTH_FORMAT = "g2tr-truth/1"
 NOISE_SIGMA = 2.5  # grey levels
 
 
+@dataclass(frozen=True, slots=True)
+class Camera:
+    """A harsher camera than the default one, applied after the default lighting and noise.
+
+    Attributes
+    ----------
+    noise_sigma : float
+        Extra Gaussian sensor noise, grey levels (drawn afresh every frame).
+    blur_sigma : float
+        Gaussian defocus blur, px (0: none).
+    gain : float
+        Amplitude of an extra global brightness change, a fraction (0.2: +-20 %), varying as a
+        sine of period ``gain_period_s``.
+    gain_period_s : float
+        Period of that change, s.
+    """
+
+    noise_sigma: float = 0.0
+    blur_sigma: float = 0.0
+    gain: float = 0.0
+    gain_period_s: float = 4.0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_sigma", "blur_sigma", "gain"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"Camera.{name}: must be >= 0")
+        if self.gain >= 1.0:
+            raise ValueError("Camera.gain: must be < 1")
+        if self.gain_period_s <= 0:
+            raise ValueError("Camera.gain_period_s: must be > 0")
+
+    def apply(self, frame: NDArray[np.uint8], f: int, fps: float, seed: int
+              ) -> NDArray[np.uint8]:
+        """Frame ``f`` (BGR uint8) through this camera; deterministic in (``seed``, ``f``)."""
+        out = frame
+        if self.blur_sigma > 0:
+            out = cast("NDArray[np.uint8]", cv2.GaussianBlur(out, (0, 0), self.blur_sigma))
+        if self.gain > 0:
+            g = 1.0 + self.gain * math.sin(2 * math.pi * (f / fps) / self.gain_period_s)
+            out = cast("NDArray[np.uint8]", cv2.multiply(out, (g, g, g, 0.0)))
+        if self.noise_sigma > 0:
+            rng = np.random.default_rng([int(seed) & 0x7FFFFFFF, int(f), 7])
+            n = rng.normal(0.0, self.noise_sigma, out.shape)
+            out = np.clip(out.astype(np.float64) + n, 0, 255).astype(np.uint8)
+        return out
+
+
 class _Painter:
     """Draws frames of one world; holds the static table and the per-scene randomness."""
 
-    def __init__(self, world: World, *, noise: bool = True, jpeg: bool = False) -> None:
+    def __init__(self, world: World, *, noise: bool = True, jpeg: bool = False,
+                 camera: Camera | None = None) -> None:
         sc = world.script
         self.world = world
+        self.camera = camera
         self.W, self.H = sc.size
         rng = np.random.default_rng(sc.seed)
         self.table = table_texture(self.W, self.H, rng)
@@ -108,6 +162,8 @@ class _Painter:
                      cv2.add(frame, self.noise_pos[dy:dy + self.H, dx:dx + self.W]))
         frame = cast("NDArray[np.uint8]",
                      cv2.subtract(frame, self.noise_neg[ey:ey + self.H, ex:ex + self.W]))
+        if self.camera is not None:
+            frame = self.camera.apply(frame, f, sc.fps, sc.seed)
         if self.jpeg_quality < 100:
             ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             if ok:
@@ -116,8 +172,8 @@ class _Painter:
 
 
 def render_frames(script: Script | World | str | Path | dict[str, Any], frames: list[int] | None
-                  = None, *, clean: bool = False, skip: frozenset[str] = frozenset()
-                  ) -> list[NDArray[np.uint8]]:
+                  = None, *, clean: bool = False, skip: frozenset[str] = frozenset(),
+                  camera: Camera | None = None) -> list[NDArray[np.uint8]]:
     """Frames of a scene as BGR arrays, without writing a video (for tests and contact sheets).
 
     Parameters
@@ -126,10 +182,11 @@ def render_frames(script: Script | World | str | Path | dict[str, Any], frames: 
     frames : frame indices (default: all).
     clean : leave out lighting drift, noise and compression.
     skip : object ids not to draw.
+    camera : a harsher camera (:class:`Camera`); default none.
     """
     world = script if isinstance(script, World) else simulate(
         script if isinstance(script, Script) else load_script(script))
-    painter = _Painter(world)
+    painter = _Painter(world, camera=camera)
     idx = range(world.n_frames) if frames is None else frames
     return [painter.draw(int(f), clean=clean, skip=skip) for f in idx]
 
@@ -186,13 +243,15 @@ def truth_dict(world: World) -> dict[str, Any]:
             "queries": queries, "hands": hands}
 
 
-def render(script: Script | str | Path | dict[str, Any], out_dir: str | Path) -> Path:
+def render(script: Script | str | Path | dict[str, Any], out_dir: str | Path, *,
+           camera: Camera | None = None) -> Path:
     """Render a scene folder.
 
     Parameters
     ----------
     script : a :class:`~scenes.script.Script`, a path to a ``*.scene.json``, or a script dict.
     out_dir : folder to write (created if missing).
+    camera : a harsher camera (:class:`Camera`: noise, blur, lighting); default none.
 
     Returns
     -------
@@ -213,7 +272,7 @@ def render(script: Script | str | Path | dict[str, Any], out_dir: str | Path) ->
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), float(sc.fps), (W, H))
     if not writer.isOpened():
         raise OSError(f"{path}: cannot open an mp4v video writer")
-    painter = _Painter(world)
+    painter = _Painter(world, camera=camera)
     try:
         for f in range(world.n_frames):
             writer.write(painter.draw(f))
