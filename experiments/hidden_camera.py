@@ -2,7 +2,7 @@
 
 The library scenes where an object ends hidden (under a cup, in a box, shuffled under cups) are
 rendered with the default camera and with harsher ones (:class:`scenes.render.Camera`: extra
-sensor noise, defocus blur, a +-15-25 % lighting swing), observed with the OpenCV models for
+sensor noise 6 grey levels, defocus blur 1.5 px and a +-25 % lighting swing, all at once), observed with the OpenCV models for
 rendered scenes (``models.observe(..., "opencv", ...)``), answered by the belief, and scored like
 ``experiments.library_eval``: right at IoU >= 0.7 (pixel-inclusive) with ``truth.json``'s
 ``answer_box`` at the last frame (for a hidden object, its hider's box).
@@ -29,8 +29,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 SCENES = ("cover-then-move", "cover-uncover", "nested", "put_in-take_out", "shell-game")
 #: name -> (noise_sigma grey levels, blur_sigma px, gain fraction)
 CAMERAS: dict[str, tuple[float, float, float]] = {
-    "default": (0.0, 0.0, 0.0), "noise6": (6.0, 0.0, 0.0), "blur1.5": (0.0, 1.5, 0.0),
-    "light25": (0.0, 0.0, 0.25), "all": (6.0, 1.5, 0.25)}
+    "default": (0.0, 0.0, 0.0), "all": (6.0, 1.5, 0.25)}
 
 
 def run(cache: Path) -> list[dict[str, object]]:
