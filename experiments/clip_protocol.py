@@ -72,18 +72,15 @@ def _natural(s: str) -> tuple[Any, ...]:
 
 
 def load_corpus(name: str, items_path: Path, video_dir: Path) -> Corpus:
-    """Read a ``g2tr-real-items/1`` file; errors name the file and the item."""
-    doc = json.loads(items_path.read_text(encoding="utf-8"))
-    if doc.get("format") != "g2tr-real-items/1":
-        raise ValueError(f"{items_path}: format: expected 'g2tr-real-items/1'")
+    """Read a ``g2tr-real-items/1`` file (:func:`models.recorded.load_items`); every item must
+    have a box to be scored (errors name the file and the item)."""
+    from models.recorded import load_items
+
     items = []
-    for i, it in enumerate(doc["items"]):
-        for key in ("id", "video", "instruction", "box"):
-            if key not in it:
-                raise ValueError(f"{items_path}: items[{i}]: missing {key!r}")
-        b = it["box"]
-        if len(b) != 4 or not (b[2] > b[0] and b[3] > b[1]):
-            raise ValueError(f"{items_path}: items[{i}].box: inverted or empty {b!r}")
+    for i, it in enumerate(load_items(items_path)):
+        b = it.get("box")
+        if b is None or len(b) != 4 or not (b[2] > b[0] and b[3] > b[1]):
+            raise ValueError(f"{items_path}: items[{i}].box: no usable box {b!r}")
         items.append(dict(it))
     return Corpus(name=name, video_dir=video_dir, items=tuple(items))
 
