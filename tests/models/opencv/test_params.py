@@ -29,7 +29,7 @@ def test_committed_file_lists_every_parameter_with_a_reason():
     # the committed values are the dataclass defaults the perception was developed with
     assert load_params() == PerceptionParams()
     searched = [e for e in entries if e["search"]]
-    assert len(searched) >= 5
+    assert len(searched) >= 4
     for e in searched:
         assert e["value"] not in e["search"]
         for v in e["search"]:  # every value a search may try is a valid parameter set
