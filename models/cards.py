@@ -107,6 +107,8 @@ class VLMCard(_Card):
     choice_no_present: float = probability()
     choice_no_absent: float = probability()
     occluder_accuracy: float = probability()
+    validate_accuracy: float = probability()
+    validate_latency_s: float = number(lo=0, hi=1e4)
     role: ClassVar[str] = "class answerer and visual-prompt chooser"
 
 

@@ -127,6 +127,11 @@ class SimulatedConfig:
     dense: bool = True
     dtvg: bool = True
     pipeline: G2TRPipeline = field(default_factory=G2TRPipeline)
+    #: RTVG's description / validation conversation and its grounding (drawn after the dense
+    #: stream, so the other records of a seed do not change with it).
+    rtvg: bool = False
+    #: RTVG's cap on the conversation: ``count >= 7`` ends it (``core/validator.py``).
+    rtvg_max_rounds: int = 7
 
 
 def interval_frames(k: int, fps: float, n_frames: int,
@@ -175,11 +180,13 @@ def po_window(masked: list[bool], frames: list[int], g: int,
     return list(range(start, end + 1))
 
 
-def model_time_s(records: Any, steps: Any = None, exclude: Any = ("dense", "dtvg")) -> float:
+def model_time_s(records: Any, steps: Any = None,
+                 exclude: Any = ("dense", "dtvg", "rtvg", "rtvg_describe", "rtvg_validate")
+                 ) -> float:
     """Model time of a log's records, s: ``latency_s`` plus the time of declined choices.
 
     ``steps``: count only records whose ``step`` is in it; ``exclude``: skip those steps (by
-    default the detector stream and the DTVG call, which are not G2TR's calls).
+    default the detector stream and the DTVG and RTVG calls, which are not G2TR's calls).
     """
     t = 0.0
     for r in records:
@@ -560,6 +567,8 @@ class _Sim:
             self.dtvg()
         if self.cfg.dense:
             self.dense()
+        if self.cfg.rtvg:
+            self.rtvg()
         return self.recs
 
     def g2tr_loop(self, interval: list[int]) -> None:
@@ -613,8 +622,10 @@ class _Sim:
                 return
             partial = True
 
-    def dtvg(self) -> None:
-        ec, dc = self.cards.event_localizer, self.cards.describe_grounder
+    def describe(self) -> str:
+        """The video-LLM's description: the object it names (the answer with the card's
+        accuracy, less its penalties, else another object visible at the end)."""
+        ec = self.cards.event_localizer
         r = self.rng
         end = self.t.current_frame
         ans = self.qt.answer
@@ -626,7 +637,34 @@ class _Sim:
         if r.random() >= max(0.0, p):
             others = [o for o in visible if o != ans] or [ans]
             described = others[int(r.integers(len(others)))]
-        acc = dc.accuracy_sc if "SC" in self.tags else dc.accuracy_ss
+        return described
+
+    def where(self, obj: str) -> str:
+        cx = box_centre(self.t.objects[obj].boxes[self.t.current_frame])[0] / self.t.size[0]
+        return "on the left" if cx < 0.36 else "on the right" if cx > 0.64 else "in the middle"
+
+    def phrase(self, obj: str) -> str:
+        o = self.t.objects[obj]
+        return f"the {o.color + ' ' if o.color else ''}{o.cls} {self.where(obj)} of the table"
+
+    def unique(self, obj: str) -> bool:
+        """Whether the description of ``obj`` picks out one object in the last frame: it is
+        visible there and no look-alike visible there has the same location words."""
+        end = self.t.current_frame
+        if self.vis(obj, end) < 0.5:
+            return False
+        return not any(k != obj and self.lookalike(k, obj) and self.vis(k, end) >= 0.5 and
+                       self.where(k) == self.where(obj) for k in self.ids)
+
+    def ground_description(self, described: str, step: str, acc: float, describe: bool,
+                           **extra: Any) -> None:
+        """The description grounder on the last frame (``acc``: it boxes what was described,
+        else a look-alike, else another visible object); ``describe``: the record's latency
+        includes the description call's."""
+        dc = self.cards.describe_grounder
+        r = self.rng
+        end = self.t.current_frame
+        visible = [o for o in self.ids if self.vis(o, end) >= 0.5]
         grounded = self.t.carrier_at(described, end)
         if r.random() >= acc:
             look = [o for o in visible if o != grounded and
@@ -634,18 +672,58 @@ class _Sim:
             pool = look or [o for o in visible if o != grounded] or [grounded]
             grounded = pool[int(r.integers(len(pool)))]
         o = self.t.objects[described]
-        cx = box_centre(o.boxes[end])[0] / self.t.size[0]
-        where = "on the left" if cx < 0.36 else "on the right" if cx > 0.64 else "in the middle"
-        phrase = f"the {o.color + ' ' if o.color else ''}{o.cls} {where} of the table"
         g = self.t.objects[grounded]
         box = self.jitter(g.boxes[end], dc.box_sigma_frac * max(g.size))
-        dl = self.lat(ec.describe_latency_s, ec.latency_cv)
+        ec = self.cards.event_localizer
+        dl = self.lat(ec.describe_latency_s, ec.latency_cv) if describe else 0.0
         gl = self.lat(dc.latency_s, dc.latency_cv)
         self.emit(Detections(source=dc.source, frame=end, boxes=box.reshape(1, 4),
-                             scores=np.array([1.0]), labels=(o.cls,), phrase=phrase,
+                             scores=np.array([1.0]), labels=(o.cls,),
+                             phrase=self.phrase(described),
                              latency_s=round(dl + gl, 3),
-                             extra={STEP: "dtvg", "describer": ec.source,
-                                    "describe_latency_s": dl}))
+                             extra={STEP: step, "describer": self.cards.event_localizer.source,
+                                    "describe_latency_s": dl, **extra}))
+
+    def dtvg(self) -> None:
+        dc = self.cards.describe_grounder
+        described = self.describe()
+        acc = dc.accuracy_sc if "SC" in self.tags else dc.accuracy_ss
+        self.ground_description(described, "dtvg", acc, True)
+
+    def rtvg(self) -> None:
+        """RTVG (``core/validator.py, conversation``): the video-LLM describes, GPT-4o with the
+        last frame judges whether the description picks out one object ("YES") or asks a
+        follow-up question, which is added to the video-LLM's prompt; at most
+        ``rtvg_max_rounds`` rounds, then the last description is grounded on the last frame.
+
+        Each round's description is drawn afresh (:meth:`describe`); the validator's verdict is
+        right (unique -> YES, not unique -> a question) with ``vlm.validate_accuracy``. A
+        description that was unique needs no location words to tell look-alikes apart, so it is
+        grounded with the single-look-alike accuracy; otherwise as DTVG's."""
+        ec, dc, vc = self.cards.event_localizer, self.cards.describe_grounder, self.cards.vlm
+        r = self.rng
+        described = self.qt.answer
+        unique = False
+        rounds = 0
+        for rounds in range(1, self.cfg.rtvg_max_rounds + 1):
+            described = self.describe()
+            dl = self.lat(ec.describe_latency_s, ec.latency_cv)
+            self.emit(ClassAnswer(source=ec.source, question="Give the object, object "
+                                  "properties, and its exact relative spatial location (in "
+                                  "words) from camera's point of view.",
+                                  label=self.phrase(described), latency_s=dl,
+                                  extra={STEP: "rtvg_describe", "round": rounds}))
+            unique = self.unique(described)
+            yes = unique if r.random() < vc.validate_accuracy else not unique
+            self.emit(ClassAnswer(source=vc.source, question="Does the description pick out "
+                                  "exactly one object in this image? YES, or a question.",
+                                  label="YES" if yes else "Which one do you mean?",
+                                  latency_s=self.lat(vc.validate_latency_s, vc.latency_cv),
+                                  extra={STEP: "rtvg_validate", "round": rounds}))
+            if yes:
+                break
+        acc = dc.accuracy_ss if (unique or "SC" not in self.tags) else dc.accuracy_sc
+        self.ground_description(described, "rtvg", acc, False, rounds=rounds)
 
     def dense(self, frames: list[int] | None = None) -> None:
         """The detector stream at ``frames`` (default: every ``dense_every``-th and the last)."""

@@ -12,7 +12,10 @@ its run take over, as many times as the log holds. A run that ends hidden with n
 or a grounding step that ended in an unparsed "NO", is a failure (``box: null``).
 
 DTVG (``ground_dtvg``) takes the phrase grounder's box for the video-LLM's description on the
-last frame.
+last frame. RTVG (``ground_rtvg``) takes the same grounder's box for the description its
+conversation ended on: the video-LLM describes, a VLM shown the last frame answers "YES" when the
+description picks out one object or asks a follow-up question, which goes back into the
+video-LLM's prompt, at most 7 rounds (``src/baselines/baseline_1/src/core/validator.py``).
 """
 
 from __future__ import annotations
@@ -31,24 +34,30 @@ from g2tr_belief.observations import (
 )
 from g2tr_belief.query import Query
 
-__all__ = ["ground", "ground_dtvg", "MethodInputError", "SCORE_THRESHOLD"]
+__all__ = ["ground", "ground_dtvg", "ground_rtvg", "grounded_prompt", "pipeline_records",
+           "MethodInputError", "SCORE_THRESHOLD", "NOT_PIPELINE"]
 
 #: Grounding DINO's score threshold in the authors' code (``options_generator.dino``).
 SCORE_THRESHOLD = 0.2
-_NOT_PIPELINE = ("dense", "dtvg")
+#: Steps of a simulated log that are not G2TR's calls: the detector stream and the
+#: description baselines' calls.
+NOT_PIPELINE = ("dense", "dtvg", "rtvg", "rtvg_describe", "rtvg_validate")
 
 
 class MethodInputError(ValueError):
     """The log lacks what the method needs: names the log and the missing call."""
 
 
-def _pipeline(log: ObservationLog) -> list[Any]:
+def pipeline_records(log: ObservationLog) -> list[Any]:
     """The G2TR calls of a log: records tagged with a pipeline step, else every record but a
     detector stream (detections without a phrase)."""
     recs = list(log.records)
     if any("step" in r.extra for r in recs):
-        return [r for r in recs if r.extra.get("step") not in _NOT_PIPELINE]
+        return [r for r in recs if r.extra.get("step") not in NOT_PIPELINE]
     return [r for r in recs if not (isinstance(r, Detections) and r.phrase is None)]
+
+
+_pipeline = pipeline_records
 
 
 def _event_seconds(recs: list[Any]) -> int | None:
@@ -78,6 +87,22 @@ def _grounded_box(recs: list[Any]) -> tuple[int, list[float]] | None:
                 return r.frame, _box(kept[0])
             return None
     return None
+
+
+def grounded_prompt(log: ObservationLog) -> tuple[int, list[float]] | None:
+    """G2TR's first grounding: the frame and box it prompts the tracker with (the recorded
+    prompt of its first run, else the last grounding before that run); ``None`` where the
+    pipeline had no box or ended on a "NO"."""
+    recs = pipeline_records(log)
+    first = next((i for i, r in enumerate(recs) if isinstance(r, Track)), None)
+    if first is not None:
+        tr: Track = recs[first]
+        pb = tr.extra.get("prompt_box")
+        if pb is not None:
+            return (None if not any(float(x) for x in pb)
+                    else (tr.start_frame, [float(x) for x in pb]))
+        return _grounded_box(recs[:first])
+    return _grounded_box(recs)
 
 
 def _answer(log: ObservationLog, box: list[float] | None, event_s: int | None,
@@ -129,3 +154,23 @@ def ground_dtvg(log: ObservationLog, query: Query,
                                f"(a 'detections' record with step 'dtvg'): DTVG needs one")
     box = _box(d.boxes[0]) if len(d.boxes) else None
     return _answer(log, box, None, method="dtvg", description=d.phrase)
+
+
+def ground_rtvg(log: ObservationLog, query: Query,
+                video_path: str | None = None) -> dict[str, Any]:
+    """RTVG: the description grounder's box on the last frame for the description the
+    video-LLM / validator conversation ended on (step ``rtvg``).
+
+    Raises
+    ------
+    MethodInputError
+        when the log has no RTVG grounding call (a ``detections`` record with step ``rtvg``).
+    """
+    d = next((r for r in log.records if isinstance(r, Detections) and
+              r.extra.get("step") == "rtvg"), None)
+    if d is None:
+        raise MethodInputError(f"{log.path or '<log>'}: no RTVG grounding call (a "
+                               f"'detections' record with step 'rtvg'): RTVG needs one")
+    rounds = sum(1 for r in log.records if r.extra.get("step") == "rtvg_validate")
+    box = _box(d.boxes[0]) if len(d.boxes) else None
+    return _answer(log, box, None, method="rtvg", description=d.phrase, rounds=rounds)

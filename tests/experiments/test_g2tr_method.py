@@ -116,7 +116,8 @@ def test_dtvg_needs_its_call():
 
 
 def test_registry():
-    with pytest.raises(ValueError, match="known: belief, belief-adaptive, dtvg, g2tr"):
+    with pytest.raises(ValueError, match="known: belief, belief-adaptive, bytetrack, dtvg, g2tr, "
+                                         "norfair, rtvg"):
         get_method("nope")
     with pytest.raises(ValueError, match="already registered"):
         register_method("g2tr", lambda log, q, v=None: {})
