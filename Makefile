@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 		echo "chromium not installed: the report's browser test will be skipped"
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[test,peers,video]'
+	$(BIN)/pip install -q -e '.[test,peers,video,cluster]'
 	$(BIN)/pip install -q --no-deps norfair==2.3.0 rich==15.0.0 trackeval==1.3.0
 	touch $(STAMP)
 

@@ -260,3 +260,18 @@ def test_tiny_table_has_every_row_and_reruns_the_same(tmp_path):
     assert again == strip
     with pytest.raises(ValueError, match="fit_seed"):
         run_table1(pairs=2, seeds=1, scheduler=None, corpus_seed=1, fit_seed=1)
+
+
+def test_sweeps_tiny(tmp_path):
+    from experiments.sweeps import CHOOSER, OUTLIER, noise_for, run_sweeps
+
+    assert noise_for("outlier", 0.3) == {"event_localizer": {
+        "base_err": 0.3, "mh_err": 0.0, "mi_err": 0.0, "sc_err": 0.0}}
+    out = run_sweeps(pairs=2, seeds=1, scheduler=None, results=tmp_path, progress=False)
+    for sweep, values in (("outlier", OUTLIER), ("chooser", CHOOSER)):
+        for m in ("g2tr", "belief"):
+            pts = out["sweeps"][sweep][m]
+            assert [p["value"] for p in pts] == list(values)
+            assert all(0.0 <= p["accuracy"] <= 100.0 and p["n"] >= 2 for p in pts)
+    assert (tmp_path / "sweep_outlier.png").stat().st_size > 0
+    assert (tmp_path / "sweep_chooser.png").stat().st_size > 0
