@@ -43,6 +43,9 @@ BUILTIN_METHODS: Mapping[str, str] = {
     "belief-adaptive": "experiments.methods.adaptive:ground",
     "g2tr": "experiments.methods.g2tr:ground",
     "dtvg": "experiments.methods.g2tr:ground_dtvg",
+    "rtvg": "experiments.methods.g2tr:ground_rtvg",
+    "bytetrack": "experiments.methods.propagate:ground_bytetrack",
+    "norfair": "experiments.methods.propagate:ground_norfair",
 }
 #: The project's own observation sources, as declared in pyproject.toml.
 BUILTIN_SOURCES: Mapping[str, str] = {

@@ -93,8 +93,8 @@ def _plot(summary: dict[str, Any], sweep: str, xlabel: str, path: Path) -> None:
 def run_sweeps(pairs: int = 155, seeds: int = 1, corpus_seed: int = 0,
                scheduler: str | None = "local", workers: int = 2, write: bool = True,
                results: Path | None = None, progress: bool = True) -> dict[str, Any]:
+    from experiments.calibrate import like_paper_truths
     from experiments.cluster import run_jobs
-    from models.calibrate import like_paper_truths
     from models.engine_cards import engine_cards
 
     t0 = time.perf_counter()

@@ -10,7 +10,7 @@ DTVG call and RTVG's conversation, each drawn from its noise card). What each ro
   derived from the noise cards (``models.engine_cards``).
 - ``belief+dense``: the same plus the dense Grounding-DINO stream.
 - ``belief-fitted``: as ``belief``, with engine cards fitted by maximum likelihood on labelled
-  runs of *another* corpus seed (``models.fit_cards``).
+  runs of *another* corpus seed (``experiments.fit_cards``).
 - ``belief-misspecified``: as ``belief``, with the derived cards made wrong: every sigma doubled,
   every accuracy 0.1 lower, every outlier rate doubled (capped at 0.95).
 - ``g2tr``, ``dtvg``, ``rtvg``: the paper's three (``experiments.methods.g2tr``).
@@ -91,8 +91,8 @@ def misspecified(cards: Any) -> Any:
 
 def _answers(log: Any, recs: Sequence[Any], query: Any, methods: Sequence[str],
              cards: dict[str, Any]) -> dict[str, tuple[dict[str, Any], float]]:
-    from experiments.methods import get_method
     from experiments.methods.g2tr import NOT_PIPELINE
+    from experiments.registry import get_method
     from g2tr_belief import Belief
     from g2tr_belief.observations import ObservationLog
 
@@ -330,9 +330,9 @@ def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = "local"
                progress: bool = True, results: Path | None = None) -> dict[str, Any]:
     """Run the study; see the module docstring. ``scheduler``: ``"local"`` (a ``LocalCluster``),
     a scheduler address, or ``None`` / ``"inprocess"``."""
+    from experiments.calibrate import like_paper_truths
     from experiments.cluster import run_jobs
-    from models.calibrate import like_paper_truths
-    from models.fit_cards import fit_corpus
+    from experiments.fit_cards import fit_corpus
 
     if fit_seed == corpus_seed:
         raise ValueError(f"fit_seed: must differ from corpus_seed ({corpus_seed}): cards and "

@@ -84,6 +84,7 @@ class EventLocalizerCard(_Card):
     describe_mi_penalty: float = probability()
     describe_po_penalty: float = probability()
     describe_latency_s: float = number(lo=0, hi=1e4)
+    followup_keep_p: float = probability()
     role: ClassVar[str] = "event localizer"
 
 

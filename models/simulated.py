@@ -36,6 +36,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from g2tr_belief.geometry import box_centre, box_iou
 from g2tr_belief.observations import (
     Choice,
     ClassAnswer,
@@ -47,7 +48,6 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import CLASSES, Query, parse_instruction
-from g2tr_belief.geometry import box_centre, box_iou
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info
@@ -696,24 +696,30 @@ class _Sim:
         follow-up question, which is added to the video-LLM's prompt; at most
         ``rtvg_max_rounds`` rounds, then the last description is grounded on the last frame.
 
-        Each round's description is drawn afresh (:meth:`describe`); the validator's verdict is
+        The first description is :meth:`describe`'s; after a follow-up question the video-LLM
+        keeps the object it described and adds what tells it apart (or where it went) with
+        ``event_localizer.followup_keep_p``, else describes afresh. The validator's verdict is
         right (unique -> YES, not unique -> a question) with ``vlm.validate_accuracy``. A
-        description that was unique needs no location words to tell look-alikes apart, so it is
-        grounded with the single-look-alike accuracy; otherwise as DTVG's."""
+        description that picks out one object is grounded with the single-look-alike accuracy
+        (for a hidden object, on its holder); otherwise as DTVG's."""
         ec, dc, vc = self.cards.event_localizer, self.cards.describe_grounder, self.cards.vlm
         r = self.rng
         described = self.qt.answer
         unique = False
         rounds = 0
+        resolved = False
         for rounds in range(1, self.cfg.rtvg_max_rounds + 1):
-            described = self.describe()
+            if rounds > 1 and r.random() < ec.followup_keep_p:
+                resolved = True  # the answer to the follow-up tells the object apart
+            else:
+                described, resolved = self.describe(), False
             dl = self.lat(ec.describe_latency_s, ec.latency_cv)
             self.emit(ClassAnswer(source=ec.source, question="Give the object, object "
                                   "properties, and its exact relative spatial location (in "
                                   "words) from camera's point of view.",
                                   label=self.phrase(described), latency_s=dl,
                                   extra={STEP: "rtvg_describe", "round": rounds}))
-            unique = self.unique(described)
+            unique = resolved or self.unique(described)
             yes = unique if r.random() < vc.validate_accuracy else not unique
             self.emit(ClassAnswer(source=vc.source, question="Does the description pick out "
                                   "exactly one object in this image? YES, or a question.",

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.methods import get_method
 from experiments.methods.g2tr import MethodInputError, grounded_prompt
+from experiments.registry import get_method
 from g2tr_belief.observations import ObservationLog, parse_log_lines
 from g2tr_belief.query import parse_instruction
 from models.cards import load_cards
@@ -56,10 +56,11 @@ def test_rtvg_answers_the_grounding_of_the_last_description():
         get_method("rtvg")(parse_log_lines(_lines()), parse_instruction("Give me the cup"))
 
 
-def _rtvg_cards(validate: float):
+def _rtvg_cards(validate: float, keep: float = 0.0):
     return load_cards(overrides={
         "event_localizer": {"describe_accuracy": 1.0, "describe_mh_penalty": 0.0,
-                            "describe_mi_penalty": 0.0, "describe_po_penalty": 0.0},
+                            "describe_mi_penalty": 0.0, "describe_po_penalty": 0.0,
+                            "followup_keep_p": keep},
         "describe_grounder": {"accuracy_ss": 1.0, "accuracy_sc": 1.0, "box_sigma_frac": 0.0},
         "vlm": {"validate_accuracy": validate}})
 
@@ -85,7 +86,8 @@ def test_rtvg_conversation_stops_at_yes_for_a_unique_description():
 
 def test_rtvg_conversation_runs_seven_rounds_when_never_unique():
     # query 1: the ball, hidden under the cup at the end: no description picks it out in the
-    # last frame, the validator asks again, 7 rounds (count >= 7), and the grounder boxes the
+    # last frame, the validator asks again; a video-LLM that never takes up the follow-up
+    # question (followup_keep_p 0) runs 7 rounds (count >= 7), and the grounder boxes the
     # ball's carrier, the cup
     t = load_truth(FIXTURE)
     recs = simulated_records(t, 1, np.random.default_rng(0), cards=_rtvg_cards(1.0),
@@ -100,6 +102,22 @@ def test_rtvg_conversation_runs_seven_rounds_when_never_unique():
     recs = simulated_records(t, 0, np.random.default_rng(0), cards=_rtvg_cards(0.0),
                              config=SimulatedConfig(dense=False, dtvg=False, rtvg=True))
     assert [s for s, _ in _rtvg_steps(recs)].count("rtvg_validate") == 7
+
+
+def test_rtvg_follow_up_keeps_the_object_and_resolves_it():
+    # the same hidden ball, with a video-LLM that answers the follow-up about the object it
+    # described (followup_keep_p 1): round 2 tells it apart (where it went), the validator says
+    # YES, and the grounder boxes its holder, the cup
+    t = load_truth(FIXTURE)
+    recs = simulated_records(t, 1, np.random.default_rng(0), cards=_rtvg_cards(1.0, keep=1.0),
+                             config=SimulatedConfig(dense=False, dtvg=False, rtvg=True))
+    steps = _rtvg_steps(recs)
+    assert [s for s, _ in steps] == ["rtvg_describe", "rtvg_validate"] * 2 + ["rtvg"]
+    assert steps[1][1] != "YES" and steps[3][1] == "YES"
+    assert steps[0][1] == steps[2][1]  # the same object described again
+    ans = get_method("rtvg")(_log(t, recs), parse_instruction(t.queries[1].instruction))
+    np.testing.assert_allclose(ans["box"], t.queries[1].answer_box)
+    assert ans["rounds"] == 2
 
 
 def test_rtvg_calls_leave_the_other_records_unchanged():

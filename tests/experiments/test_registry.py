@@ -103,7 +103,9 @@ def test_builtins_resolve_to_the_project_functions() -> None:
     assert registry.get_method("belief") is belief.ground
     assert registry.get_method("g2tr") is g2tr.ground
     assert registry.get_method("dtvg") is g2tr.ground_dtvg
-    assert registry.method_names()[:4] == ["belief", "belief-adaptive", "dtvg", "g2tr"]
+    assert registry.method_names()[:7] == ["belief", "belief-adaptive", "bytetrack", "dtvg",
+                                           "g2tr", "norfair", "rtvg"]
+    assert registry.get_method("rtvg") is g2tr.ground_rtvg
     assert registry.source_names()[:3] == ["oracle", "simulated", "opencv"]
     assert registry.get_source("simulated") is sources.simulated
     with pytest.raises(registry.RegistryError, match=r"unknown source 'nope' \(known: oracle, "
@@ -114,7 +116,8 @@ def test_builtins_resolve_to_the_project_functions() -> None:
 def test_builtins_without_any_installed_metadata(monkeypatch: pytest.MonkeyPatch) -> None:
     """A source checkout never installed: no entry points at all, the fallback still works."""
     monkeypatch.setattr(importlib.metadata, "entry_points", lambda **kw: ())
-    assert registry.method_names() == ["belief", "belief-adaptive", "dtvg", "g2tr"]
+    assert registry.method_names() == ["belief", "belief-adaptive", "bytetrack", "dtvg", "g2tr",
+                                       "norfair", "rtvg"]
     assert registry.get_method("dtvg") is g2tr.ground_dtvg
     assert registry.source_names() == ["oracle", "simulated", "opencv"]
 
@@ -135,7 +138,8 @@ def test_a_third_party_method_appears_in_g2tr_ground(third_party: Path, capsys) 
     code = main(["ground", str(DATA / "visible_pick.jsonl"), "--instruction", "x",
                  "--method", "nope"])
     assert code == 2
-    assert "unknown method 'nope' (known: belief, belief-adaptive, dtvg, first-box, g2tr)" in \
+    assert ("unknown method 'nope' (known: belief, belief-adaptive, bytetrack, dtvg, first-box, "
+            "g2tr, norfair, rtvg)") in \
         capsys.readouterr().err
 
 

@@ -33,7 +33,7 @@ unconstrained parameters (logit of a probability, log of a scale or rate) and to
   the engine card is the jumps per tracked frame. ``lost_visibility`` and ``lookalike_radius``
   are the tracker card's structural constants (when a jump can happen), not fitted.
 
-``python -m models.fit_cards --pairs 155 --seeds 3 --corpus-seed 1 --out FILE`` writes the engine
+``python -m experiments.fit_cards --pairs 155 --seeds 3 --corpus-seed 1 --out FILE`` writes the engine
 card and prints the estimates with their counts.
 """
 
@@ -54,11 +54,10 @@ from g2tr_belief.geometry import box_iou
 from g2tr_belief.likelihoods import Cards
 from g2tr_belief.observations import Choice, ClassAnswer, Detections, EventTime, Occluder, Track
 from g2tr_belief.query import parse_instruction
-
-from .cards import ModelCards
-from .queried import queried_event
-from .simulated import SYNONYMS, SimulatedConfig, simulated_records
-from .truth import SceneTruth
+from models.cards import ModelCards
+from models.queried import queried_event
+from models.simulated import SYNONYMS, SimulatedConfig, simulated_records
+from models.truth import SceneTruth
 
 __all__ = ["Labelled", "collect", "fit", "fitted_cards", "main"]
 
@@ -163,7 +162,7 @@ def label_run(t: SceneTruth, qi: int, recs: Sequence[Any]) -> Labelled:
         if isinstance(r, Detections) and s == "dense":
             f = r.frame
             matched = [False] * len(r.boxes)
-            for oid, o in t.objects.items():
+            for o in t.objects.values():
                 v = float(o.visible[f])
                 if v <= 0.0:
                     continue
@@ -387,7 +386,7 @@ def fitted_cards(est: dict[str, Any]) -> dict[str, Any]:
 
     card = {"format": "g2tr-cards/1", "name": "fitted",
             "notes": "maximum-likelihood estimates from labelled runs (python -m "
-                     "models.fit_cards); sections not fitted keep the engine's defaults",
+                     "experiments.fit_cards); sections not fitted keep the engine's defaults",
             "event_time": {"sigma_s": r(sigma), "outlier_p": r(outlier)},
             "choice": {"accuracy": r(choice)},
             "class": {"accuracy": r(est["class"]["accuracy"])},
@@ -405,7 +404,7 @@ def fitted_cards(est: dict[str, Any]) -> dict[str, Any]:
 
 def fit_corpus(pairs: int, seeds: int, corpus_seed: int) -> tuple[Cards, dict[str, Any]]:
     """Fit on the like-paper corpus of ``corpus_seed``: the engine cards and the estimates."""
-    from .calibrate import like_paper_truths
+    from experiments.calibrate import like_paper_truths
 
     est = fit(collect(like_paper_truths(pairs, corpus_seed), seeds))
     card = fitted_cards(est)
@@ -414,7 +413,7 @@ def fit_corpus(pairs: int, seeds: int, corpus_seed: int) -> tuple[Cards, dict[st
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m models.fit_cards", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m experiments.fit_cards", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--pairs", type=int, default=155)
     ap.add_argument("--seeds", type=int, default=3)

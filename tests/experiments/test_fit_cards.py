@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from experiments.calibrate import like_paper_truths
+from experiments.fit_cards import collect, fit, fitted_cards
 from g2tr_belief.likelihoods import Cards
-from models.calibrate import like_paper_truths
 from models.cards import load_cards
-from models.fit_cards import collect, fit, fitted_cards
 
 
 @pytest.fixture(scope="module")
