@@ -22,7 +22,7 @@ from typing import Any, NoReturn
 
 from .registry import get_method, get_source, method_names, source_names
 
-__all__ = ["main", "InputError"]
+__all__ = ["main", "InputError", "parse_json"]
 
 
 class InputError(ValueError):
@@ -152,6 +152,33 @@ def _emit(out: dict[str, Any], as_json: bool) -> None:
           f"p={out.get('p', 0):.2f} event at {out.get('event_seconds')} s")
     for c in out.get("candidates", [])[:5]:
         print(f"  {c['id']:>6} p={c['p']:.3f} carrier={c['carrier']} box={c['box']}")
+
+
+def parse_json(q: Any) -> dict[str, Any]:
+    """``g2tr parse --json``'s object: the query (``verb``, ``role``, ``object_class``,
+    ``attributes``, ``ordinal``, ``relations``, ``vocab_match``) and ``alternatives``, every
+    reading of the instruction with its ``p`` (one reading with p = 1 when the parser had no
+    doubt)."""
+    d = q.with_(alternatives=()).to_dict()
+    d["alternatives"] = [{**r.query.to_dict(), "p": round(r.p, 4)} for r in q.readings]
+    return d
+
+
+def _cmd_parse(a: argparse.Namespace) -> int:
+    if not a.text.strip():
+        raise InputError("parse: the instruction is empty")
+    q = _parse_query(a.text, a.parser)
+    out = parse_json(q)
+    if a.json:
+        print(json.dumps(out))
+        return 0
+    print(f"verb={out['verb']} role={out['role']} class={out['object_class']} "
+          f"attributes={out['attributes']} ordinal={out['ordinal']}")
+    if out["vocab_match"]:
+        print("  vocabulary: " + ", ".join(f"{w} {p:.2f}" for w, p in out["vocab_match"]))
+    for r in out["alternatives"]:
+        print(f"  reading p={r['p']:.2f}: {r['verb']}/{r['role']}")
+    return 0
 
 
 def _cmd_render(a: argparse.Namespace) -> int:
@@ -310,6 +337,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--json", action="store_true")
     _sink_args(g)
     g.set_defaults(fn=_cmd_ground)
+
+    pa = sub.add_parser("parse", help="parse an instruction into a query and its readings")
+    pa.add_argument("text")
+    pa.add_argument("--parser", choices=("rules", "embed"), default="embed")
+    pa.add_argument("--json", action="store_true")
+    pa.set_defaults(fn=_cmd_parse)
 
     r = sub.add_parser("render", help="render a scene script to a scene folder")
     r.add_argument("scene")

@@ -145,7 +145,8 @@ def score_open(parse: Callable[[str], Any], items: Sequence[dict[str, Any]]) -> 
             "ms_per_instruction": 1000 * (time.perf_counter() - t0) / n, "wrong": wrong}
 
 
-OPEN_SETS = (OPEN_SET, OPEN_SET.with_name("parser_open_eval_b.json"))
+OPEN_SETS = (OPEN_SET, OPEN_SET.with_name("parser_open_eval_b.json"),
+             OPEN_SET.with_name("parser_open_eval_c.json"))
 
 
 def _timing(parse: Callable[[str], Any], texts: Sequence[str]) -> dict[str, float]:
@@ -199,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     clear_word_caches()  # every class word is new to the timing run
     tm = _timing(embed_parse, texts)
-    timing = (f"models.parser over {len(texts)} instructions (both open sets and the corpus), "
+    timing = (f"models.parser over {len(texts)} instructions (the open sets and the corpus), "
               f"models loaded, class-word caches cleared first: wall {tm['wall_median']:.1f} ms median, {tm['wall_max']:.1f} ms "
               f"worst; process CPU {tm['cpu_median']:.1f} ms median, {tm['cpu_max']:.1f} ms "
               f"worst (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores).")

@@ -42,7 +42,7 @@ from .likelihoods import Cards
 from .measurements import HAND_LABELS, MeasurementBuilder, MeasurementState
 from .observations import Detections, Observation, ObservationLog, Track, VideoInfo
 from .params import BeliefParams
-from .posterior import Posterior, answer_query
+from .posterior import Posterior, answer_query, mix_posteriors
 from .query import Query, parse_instruction
 from .track_store import TrackStore, TrackStoreState
 from .tracking.tracker import MultiObjectTracker
@@ -213,20 +213,41 @@ class Belief:
                   clarified: Sequence[ClarifyAnswer] = ()) -> Posterior:
         """The answer to ``query`` (a parsed :class:`Query`, or an instruction to parse);
         ``clarified``: the person's answers to clarifying questions (:mod:`.clarify`), taken as
-        identity evidence."""
+        identity evidence.
+
+        An instruction with several readings (``query.alternatives``, or the ``alternatives``
+        of a ``parse`` record of the same instruction) is answered under each, and the answers
+        are weighed by the readings' probabilities (:func:`~g2tr_belief.posterior.mix_posteriors`):
+        an object that is the answer under both of two readings keeps its ``p``; one that answers
+        only the likelier gets a lower one."""
         q = parse_instruction(query) if isinstance(query, str) else query
         self.advance()
         tracks = self.track_views()
         arr = self.arrivals(tracks)
+        segs = self.segments(tracks, arr)
+        holders = self.holders(tracks)
+        parts = part_of({tv.id: tv for tv in tracks}, arr, self.video.fps)
+        readings = self._evidence.readings_for(q)
+        if len(readings) == 1:
+            return self._answer(readings[0].query if q.alternatives else q, tracks, segs,
+                                holders, parts, clarified)
+        return mix_posteriors(q, [(r.p, self._answer(r.query, tracks, segs, holders, parts,
+                                                     clarified))
+                                  for r in readings], self.params.posterior.same_box_iou)
+
+    def _answer(self, q: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
+                holders: Mapping[int, HolderBelief], parts: Mapping[int, int],
+                clarified: Sequence[ClarifyAnswer] = ()) -> Posterior:
+        """The posterior of one reading."""
         ev, v = self._evidence, self.video
         ident = identity_loglik(tracks, q, ev.identity(self.cards))
         ident.update(clarify_loglik(tracks, clarified))
         return answer_query(
-            q, tracks, self.segments(tracks, arr), ident,
-            ev.time_loglik(ev.question_for(q), self.cards, v.fps, v.n_frames), self.holders(tracks),
+            q, tracks, segs, ident,
+            ev.time_loglik(ev.question_for(q), self.cards, v.fps, v.n_frames), holders,
             frame=v.current_frame, n_frames=v.n_frames, fps=v.fps, params=self.params.posterior,
             sub_time_ll=ev.relation_time_logliks(q, self.cards, v.fps, v.n_frames),
-            parts=part_of({tv.id: tv for tv in tracks}, arr, v.fps))
+            parts=parts)
 
     def explain(self, query: Query | str, top: int = 4) -> str:
         """A short account of the answer: what was asked, the event, the evidence that moved the

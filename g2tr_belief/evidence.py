@@ -10,7 +10,7 @@ boxes and the hand boxes per detector frame.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Annotated
 
 import numpy as np
@@ -29,7 +29,7 @@ from .observations import (
     Occluder,
     Parse,
 )
-from .query import Query
+from .query import Query, Reading
 
 __all__ = ["EvidenceState", "EvidenceStore"]
 
@@ -97,6 +97,23 @@ class EvidenceStore:
             if isinstance(p, Parse) and p.instruction.strip().lower() == q.instruction.strip().lower():
                 return p.temporal_question
         return q.temporal_question if self._has_question(q.temporal_question) else None
+
+    def readings_for(self, q: Query) -> tuple[Reading, ...]:
+        """The weighted readings of ``q``: its own ``alternatives``, else those of a ``parse``
+        record of the same instruction, else ``q`` alone (p = 1). A record's reading keeps
+        ``q``'s attributes and relations and takes the record's verb, role, class word and
+        ordinal (the class word of ``q`` where the reading names none)."""
+        if q.alternatives:
+            return q.alternatives
+        key = q.instruction.strip().lower()
+        for p in self._frame_free:
+            if isinstance(p, Parse) and p.alternatives and p.instruction.strip().lower() == key:
+                base = replace(q, alternatives=())
+                return tuple(Reading(replace(base, verb=a.verb, role=a.role,
+                                             object_class=a.object_class or q.object_class,
+                                             ordinal=a.ordinal), a.p)
+                             for a in p.alternatives)
+        return q.readings
 
     def time_loglik(self, question: str | None, cards: Cards, fps: float,
                     n_frames: int) -> NDArray[np.float64] | None:

@@ -15,6 +15,12 @@ def format_explanation(post: Posterior, top: int = 4) -> str:
     q = post.query
     lines = [f"Asked: {q.instruction!r} -> verb={q.verb}, role={q.role}, "
              f"class={q.object_class}, attributes={list(q.attributes)}, ordinal={q.ordinal}"]
+    if len(post.readings) > 1:
+        # the parser's doubt: each reading, its probability and what it alone would answer
+        lines.append("Readings: " + "; ".join(
+            f"{r.query.verb}/{r.query.role} class={r.query.object_class} p={w:.2f} -> "
+            + (f"{r.candidates[0].id} ({r.candidates[0].p:.2f})" if r.candidates else "none")
+            for w, r in post.readings))
     if post.candidates:
         c = post.candidates[0]
         lines.append(f"Answer: {c.id} carried by {c.carrier}, box "

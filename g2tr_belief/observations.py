@@ -38,6 +38,7 @@ __all__ = [
     "LogError",
     "VideoInfo",
     "Parse",
+    "ParseReading",
     "EventTime",
     "ClassAnswer",
     "Detections",
@@ -275,18 +276,63 @@ class VideoInfo(_Record):
                    path=_opt(d, "path", _string), **common)
 
 
+@dataclass(frozen=True, slots=True)
+class ParseReading:
+    """One weighted reading of a ``parse`` record's instruction (the optional ``alternatives``
+    key): the event ``verb`` (or ``None``), the wanted object's ``role``, its ``object_class``
+    word, the ``ordinal`` and probability ``p``."""
+
+    p: float
+    verb: str | None = None
+    role: str = "object"
+    object_class: str | None = None
+    ordinal: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"p": self.p, "verb": self.verb, "role": self.role,
+                "object_class": self.object_class, "ordinal": self.ordinal}
+
+
+def _readings(v: Any, key: str) -> tuple[ParseReading, ...]:
+    if not isinstance(v, list) or not v:
+        raise LogError("expected a non-empty list of readings", field=key)
+    out = []
+    for i, r in enumerate(v):
+        k = f"{key}[{i}]"
+        if not isinstance(r, Mapping):
+            raise LogError("expected an object", field=k)
+        verb, cls, role, ordinal = r.get("verb"), r.get("object_class"), \
+            r.get("role", "object"), r.get("ordinal")
+        if verb is not None:
+            _string(verb, f"{k}.verb")
+        if cls is not None:
+            _string(cls, f"{k}.object_class")
+        if role not in ("object", "target"):
+            raise LogError(f"expected 'object' or 'target', got {role!r}", field=f"{k}.role")
+        if ordinal is not None:
+            ordinal = int(_number(ordinal, f"{k}.ordinal", integer=True))
+        out.append(ParseReading(p=_prob(_get(r, "p"), f"{k}.p"), verb=verb, role=role,
+                                object_class=cls, ordinal=ordinal))
+    tot = sum(r.p for r in out)
+    if abs(tot - 1.0) > 1e-6:
+        raise LogError(f"the readings' p must sum to 1, got {tot:g}", field=key)
+    return tuple(out)
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Parse(_Record):
-    """An instruction split into questions (the Temporal Parser)."""
+    """An instruction split into questions (the Temporal Parser), with the parser's weighted
+    readings of it when it has several (``alternatives``)."""
 
     instruction: str = ""
     temporal_question: str = ""
     object_question: str = ""
     action: str = ""
     hops: Any = None
+    alternatives: tuple[ParseReading, ...] = ()
     kind: ClassVar[str] = "parse"
     _keys: ClassVar[tuple[str, ...]] = ("instruction", "temporal_question", "object_question",
-                                        "action", "hops")
+                                        "action", "hops", "alternatives")
 
     def _payload(self) -> dict[str, Any]:
         d: dict[str, Any] = {"instruction": self.instruction,
@@ -294,6 +340,8 @@ class Parse(_Record):
                              "object_question": self.object_question, "action": self.action}
         if self.hops is not None:
             d["hops"] = self.hops
+        if self.alternatives:
+            d["alternatives"] = [r.to_dict() for r in self.alternatives]
         return d
 
     @classmethod
@@ -303,10 +351,13 @@ class Parse(_Record):
                 (isinstance(hops, int) and not isinstance(hops, bool) and hops >= 0)
                 or (isinstance(hops, list) and all(isinstance(h, str) for h in hops))):
             raise LogError("expected a non-negative integer or a list of questions", field="hops")
+        alts = _readings(d["alternatives"], "alternatives") if d.get("alternatives") \
+            is not None else ()
         return cls(instruction=_string(_get(d, "instruction"), "instruction"),
                    temporal_question=_string(_get(d, "temporal_question"), "temporal_question"),
                    object_question=_string(_get(d, "object_question"), "object_question"),
-                   action=_string(_get(d, "action"), "action"), hops=hops, **common)
+                   action=_string(_get(d, "action"), "action"), hops=hops, alternatives=alts,
+                   **common)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

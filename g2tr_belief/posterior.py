@@ -527,6 +527,32 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                      track_ids=tuple(ids), holders=holders)
 
 
+@dataclass(slots=True)
+class _Answer:
+    """Candidates of several readings that are one answer (coinciding boxes, or the same
+    boxless object), with the mass each id brought."""
+
+    box: tuple[float, float, float, float] | None
+    p: float = 0.0
+    by: dict[str, float] = field(default_factory=dict)
+    carriers: dict[str, str | None] = field(default_factory=dict)
+
+    def same(self, c: Candidate, same_iou: float) -> bool:
+        if self.box is None or c.box is None:
+            return self.box is None and c.box is None and c.id in self.by
+        return float(iou_matrix(np.array(self.box)[None], np.array(c.box)[None])[0, 0]) >= \
+            same_iou
+
+    def add(self, c: Candidate, mass: float) -> None:
+        self.p += mass
+        self.by[c.id] = self.by.get(c.id, 0.0) + mass
+        self.carriers.setdefault(c.id, c.carrier)
+
+    def candidate(self) -> Candidate:
+        top = max(self.by, key=lambda k: self.by[k])
+        return Candidate(id=top, p=min(self.p, 1.0), box=self.box, carrier=self.carriers[top])
+
+
 def mix_posteriors(query: Query, weighted: Sequence[tuple[float, Posterior]],
                    same_box_iou: float = 0.9) -> Posterior:
     """The posterior of an instruction with several readings: each reading's posterior weighed
@@ -544,43 +570,32 @@ def mix_posteriors(query: Query, weighted: Sequence[tuple[float, Posterior]],
     if not math.isclose(tot, 1.0, abs_tol=1e-6):
         raise ValueError(f"mix_posteriors: reading weights sum to {tot}, not 1")
     top = max(weighted, key=lambda wp: wp[0])[1]
-    groups: list[dict[str, object]] = []
+    groups: list[_Answer] = []
     for w, post in weighted:
         for c in post.candidates:
-            key: int | str = c.id
-            if c.box is None:
-                # boxless answers (gone, unseen) are one answer only when they are one object
-                g = next((g for g in groups if g["box"] is None and g["top"] == key), None)
-                if g is None:
-                    groups.append({"box": None, "carrier": c.carrier or GONE, "p": w * c.p,
-                                   "by": {key: w * c.p}, "top": key})
-                else:
-                    g["p"] = float(g["p"]) + w * c.p  # type: ignore[arg-type]
-                continue
-            _add(groups, key, c.carrier or GONE, c.box, w * c.p, same_box_iou)
-    groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
-    cands = tuple(Candidate(id=str(g["top"]), p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
-                            box=g["box"],  # type: ignore[arg-type]
-                            carrier=None if g["carrier"] == GONE else str(g["carrier"]))
-                  for g in groups if float(g["p"]) > 0)  # type: ignore[arg-type]
+            g = next((g for g in groups if g.same(c, same_box_iou)), None)
+            if g is None:
+                groups.append(g := _Answer(c.box))
+            g.add(c, w * c.p)
+    groups.sort(key=lambda g: -g.p)
+    cands = tuple(g.candidate() for g in groups if g.p > 0)
     target_p: dict[int, float] = {}
     for w, post in weighted:
         for k, v in post.target_p.items():
             target_p[k] = target_p.get(k, 0.0) + w * v
     stack = np.array([math.log(w) + post.event_logp for w, post in weighted if w > 0])
     event_lp = logsumexp(stack, axis=0) if len(stack) else top.event_logp
-    seg: list[list[object]] = []  # [segment, mass]; segments hold dicts, so no hashing
+    seg: list[tuple[Segment, float]] = []  # segments hold dicts: matched by equality
     for w, post in weighted:
         for sgm, m in post.segment_p:
-            hit = next((e for e in seg if e[0] is sgm or e[0] == sgm), None)
-            if hit is None:
-                seg.append([sgm, w * m])
+            i = next((i for i, (s, _) in enumerate(seg) if s is sgm or s == sgm), None)
+            if i is None:
+                seg.append((sgm, w * m))
             else:
-                hit[1] = float(hit[1]) + w * m  # type: ignore[arg-type]
+                seg[i] = (sgm, seg[i][1] + w * m)
     return Posterior(query=query, frame=top.frame, fps=top.fps, candidates=cands,
                      target_p=target_p, event_logp=np.asarray(event_lp, dtype=np.float64),
-                     segment_p=tuple((e[0], float(e[1])) for e in seg),  # type: ignore[misc]
-                     contributions=top.contributions,
+                     segment_p=tuple(seg), contributions=top.contributions,
                      track_ids=top.track_ids, holders=top.holders,
                      readings=tuple((w, post) for w, post in weighted))
 

@@ -24,9 +24,11 @@ The class word is the user's own head noun, lemmatised ("mugs" -> "mug", "pitche
 Why the spaCy model can be trusted: explosion does not publish its models on PyPI; the package
 used is a re-upload whose Python code is spaCy's four-line standard loader
 (``load_model_from_init_py``), whose weights are msgpack and JSON read by spaCy's own
-deserialisers (no pickle, no code), and whose ``meta.json`` (labels, training scores to ten
-digits, ``spacy_git_version`` 5010fcbd3) is that of explosion's ``en_core_web_sm-3.8.0`` release
-as published in explosion/spacy-models. Its behaviour here is measured, not assumed
+deserialisers (no pickle, no code), and whose ``meta.json`` carries the training scores of
+explosion's ``en_core_web_sm-3.8.0`` release to ten digits (tag accuracy 0.972937262, UAS
+0.9176955214, LAS 0.8991533598, speed 9426.1029865937) and its ``spacy_git_version`` 5010fcbd3,
+as published in explosion/spacy-models' ``meta/en_core_web_sm-3.8.0.json``. The weights' bytes
+could not be checked against explosion's own wheel, which is not on PyPI. Its behaviour here is measured, not assumed
 (``experiments/parser_eval.py``, ``tests/models/test_parser.py``).
 """
 
@@ -42,10 +44,12 @@ from typing import Any
 
 import numpy as np
 
+from g2tr_belief.observations import Parse, ParseReading
 from g2tr_belief.query import CLASSES, Query, Reading, Relation, parse_instruction
 
 from .verb_lexicon import (
     CANONICAL_FAMILY,
+    COVERS,
     LIQUIDS,
     VERB_FAMILY,
     Frame,
@@ -55,7 +59,7 @@ from .verb_lexicon import (
 )
 
 __all__ = ["parse", "parse_detailed", "normalise_request", "ParseDetail", "load_embedder",
-           "load_nlp", "vocab_match", "clear_word_caches", "warm_up", "VERB_PROTOTYPES", "CLASS_PROTOTYPES", "VERB_THRESHOLD",
+           "load_nlp", "vocab_match", "clear_word_caches", "warm_up", "parse_record", "VERB_PROTOTYPES", "CLASS_PROTOTYPES", "VERB_THRESHOLD",
            "CLASS_THRESHOLD", "SPACY_MODEL"]
 
 #: Prototype phrasings of each (canonical verb, role): the wanted object's part in the event.
@@ -299,6 +303,7 @@ _GENERIC = frozenset({"thing", "one", "object", "item", "something", "stuff", "a
 _PARTICLE_WORDS = frozenset({"over", "off", "up", "down", "out", "around", "aside", "away",
                              "back", "round", "in", "upside"})
 _REL_PRONOUNS = frozenset({"that", "which", "who", "whom"})
+_FREE_RELATIVES = frozenset({"whatever", "whichever"})
 _ORDINAL_WORDS = {"first": 1, "earliest": 1, "second": 2, "third": 3, "fourth": 4, "last": -1,
                   "latest": -1, "final": -1, "most": None}
 _SKIP_ATTR = frozenset({"other", "same", "last", "first", "second", "third", "fourth", "final",
@@ -341,12 +346,19 @@ def _pobj(tok: Any) -> Any | None:
     return None
 
 
+#: Words a parser may take for a preposition's object that say when, not what ("into last").
+_WHEN_WORDS = frozenset({"last", "first", "second", "third", "earlier", "before", "now", "again",
+                         "today", "just", "recently", "lately", "yesterday", "once", "twice"})
+
+
 def _prep_phrase(tok: Any) -> tuple[str | None, Any | None, set[str]]:
     """``(group, object token, extras)`` of a preposition or particle token, following
     "out of", "next to", "on top of", "in place of"."""
     extras: set[str] = set()
     low = tok.lower_
     obj = _pobj(tok)
+    if obj is not None and obj.lower_ in _WHEN_WORDS:
+        obj = None  # "the teacup I poured the tea into last": the preposition is stranded
     if low in ("out", "off", "next", "instead", "because") or (obj is None and low == "out"):
         for c in tok.children:
             if c.lower_ in ("of", "to", "from"):
@@ -408,6 +420,9 @@ def _wanted(doc: Any) -> Any | None:
                     return o
         # spaCy sometimes makes the request's object the root of a clause ("Pick the box
         # that ..." as a noun phrase): take the first noun
+    free = next((t for t in doc if t.lower_ in _FREE_RELATIVES), None)
+    if free is not None:  # "bring me whatever I poured the tea into"
+        return free
     for t in doc:
         if t.pos_ in ("NOUN", "PROPN") and t.lower_ not in ("me",) and t.i > 0:
             return t
@@ -423,6 +438,8 @@ def _clause_verb(head: Any, doc: Any) -> Any | None:
     for c in head.children:
         if c.dep_ in ("relcl", "acl") and c.pos_ in ("VERB", "AUX"):
             return c
+    if head.lower_ in _FREE_RELATIVES and head.head.pos_ == "VERB" and head.head.i != head.i:
+        return head.head
     if head.dep_ in ("dobj", "nsubj", "nsubjpass", "pobj") and head.head.dep_ == "ROOT" and \
             head.head.lemma_.lower() not in _REQUEST_VERBS and head.head.pos_ == "VERB" and \
             head.head.lemma_.lower() not in ("end", "go", "wind", "land"):
@@ -533,12 +550,13 @@ def _frame(verb: Any, head: Any) -> Frame:
             stranded = stranded or group
         if group == "near" and obj is not None:
             extra.add("near")
-    for c in kids:  # "I put where the teapot used to be"
-        if c.dep_ in ("advcl", "ccomp") and any(t.lower_ == "where" for t in c.subtree):
-            extra.add("where")
-            s = next((t for t in c.children if t.dep_ in ("nsubj", "nsubjpass")), None)
-            if s is not None:
-                replaced = s.lemma_.lower()
+    where = next((t for t in verb.doc if t.lower_ == "where" and t.i > verb.i), None)
+    if where is not None:  # "I put where the teapot used to be" (however the clause hangs)
+        extra.add("where")
+        s = next((t for t in where.head.children if t.dep_ in ("nsubj", "nsubjpass")), None)
+        if s is not None:
+            replaced = s.lemma_.lower()
+    for c in kids:
         if c.dep_ in ("advcl", "xcomp", "ccomp", "conj") and any(
                 t.lemma_.lower() in ("reveal", "see", "expose", "uncover", "show") for t in
                 c.subtree):
@@ -564,9 +582,12 @@ def _frame(verb: Any, head: Any) -> Frame:
         slot = "instr"  # "the object using which the table was cleaned"
     whose = next((t for t in verb.subtree if t.lower_ == "whose"), None)
     if whose is not None:
-        extra.add(f"whose:{whose.head.lemma_.lower()}")
+        owned = whose.head.lemma_.lower()
+        extra.add(f"whose:{owned}")
         if slot is None:
-            slot = "obj"
+            # "the jar whose lid I took off": the one the lid came off; "the object whose
+            # position was changed": the object itself
+            slot = "prep:from" if owned in COVERS else "obj"
     if slot is None and rel_pobj is not None and rel is None:
         slot = f"prep:{prep_group(rel_pobj.head.lower_) or 'other'}"
     if slot is None and rel is not None and rel.dep_ == "dobj" and stranded is not None:
@@ -575,6 +596,8 @@ def _frame(verb: Any, head: Any) -> Frame:
         if rel is not None:
             slot = "obj" if rel.dep_ in ("nsubjpass", "dobj") or passive and rel.dep_ == "nsubj" \
                 else "subj"
+        elif stranded is not None and dobj_tok is not None:
+            slot = f"prep:{stranded}"  # "which jar did I tip the beans into"
         elif head.dep_ == "pobj" and head.head.head.i == main.i:
             slot = f"prep:{prep_group(head.head.lower_) or 'other'}"
         elif head.head.i == main.i and head.dep_ in ("nsubj", "nsubjpass", "dobj"):
@@ -589,7 +612,9 @@ def _frame(verb: Any, head: Any) -> Frame:
             slot = "subj"
         else:
             slot = "prep:with"  # "the cloth I wiped the table": the instrument
-    words = {t.lemma_.lower() for t in main.subtree} | {t.lemma_.lower() for t in verb.subtree}
+    # a liquid is a noun of its own ("the tea"), not a modifier ("the tea bags")
+    words = {t.lemma_.lower() for t in list(main.subtree) + list(verb.subtree)
+             if t.dep_ not in ("compound", "amod", "nmod")}
     return Frame(lemma=lemma, slot=slot, particles=frozenset(particles), dobj=dobj,
                  preps=tuple(preps), head=_lemma(head), liquid=bool(words & LIQUIDS),
                  replaced=replaced, extra=frozenset(extra))
@@ -733,7 +758,12 @@ class ParseDetail:
     implied_class: str | None
 
 
-_SPLIT = re.compile(r"^(.*?)\b(after|before)\b\s+(.+)$", re.IGNORECASE)
+_SPLIT = re.compile(r"^(.*?)\b(after|before|once|as soon as|following|prior to)\b\s+(.+)$",
+                    re.IGNORECASE)
+_ORDER_WORDS = {"after": "after", "once": "after", "as soon as": "after", "following": "after",
+                "before": "before", "prior to": "before"}
+_CONTAINS = re.compile(r"\bwith (the|a|an|my|some) ([a-z]+) (under|in|inside|beneath|underneath) "
+                       r"it\b", re.IGNORECASE)
 _EXTRA_ORDINALS = ((r"\b(final|finally|lastly)\b", -1), (r"\bfourth\b", 4))
 
 
@@ -826,7 +856,11 @@ def parse_detailed(text: str, vocabulary: tuple[str, ...] | None = None) -> Pars
     ordinal = _ordinal(head_text, q_rules)
     relations = [r for r in q_rules.relations if r.kind not in ("after", "before")]
     if sub is not None and m is not None:
-        relations.append(Relation(m.group(2).lower(), _sub_query(sub)))
+        relations.append(Relation(_ORDER_WORDS[m.group(2).lower()], _sub_query(sub)))
+    held = _CONTAINS.search(head_text)
+    if held and not any(r.kind == "contains" for r in relations):
+        # "the tumbler that has the dice under it": the rules know only the catalogue's words
+        relations.append(Relation("contains", held.group(2).lower()))
     base = Query(instruction=text, verb=None, role="object", object_class=cls,
                  attributes=attrs, ordinal=ordinal, relations=tuple(relations),
                  vocab_match=vocab_match(cls, vocabulary))
@@ -865,3 +899,18 @@ def parse(text: str, vocabulary: tuple[str, ...] | None = None) -> Query:
     """Instruction -> :class:`g2tr_belief.query.Query` (structure, lexicon, embeddings), with
     the class word as said, its ``vocab_match`` and the weighted ``alternatives``."""
     return parse_detailed(text, vocabulary).query
+
+
+def parse_record(text: str, source: str = "models.parser",
+                 vocabulary: tuple[str, ...] | None = None) -> Parse:
+    """The ``parse`` observation record of ``text`` (CONTRACT.md section 3), with the parser's
+    weighted readings in its optional ``alternatives`` key when it has several, for a log
+    that the belief reads."""
+    q = parse(text, vocabulary)
+    hops = q.hops
+    return Parse(source=source, instruction=text, temporal_question=q.temporal_question,
+                 object_question=f"the {q.object_class or 'object'}",
+                 action=(q.verb or "").replace("_", " "), hops=hops if hops > 1 else None,
+                 alternatives=tuple(ParseReading(r.p, r.query.verb, r.query.role,
+                                                 r.query.object_class, r.query.ordinal)
+                                    for r in q.alternatives))

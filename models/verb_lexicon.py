@@ -301,10 +301,16 @@ def _drop(f: Frame) -> list[Reading]:
 
 def _fall(f: Frame) -> list[Reading]:
     # "the jug I tipped over the glass" pours; "the figurine I tipped over" falls
+    if f.lemma in ("tip", "tilt") and f.goal() == "in":
+        at_goal = f.slot == "prep:in"  # "the jar I tipped the beans into"
+        role = "target" if at_goal else "object"
+        return [("pour", role, 1.0)] if f.liquid else [("put_in", role, 0.6),
+                                                       ("pour", role, 0.4)]
     if f.lemma in ("tip", "tilt") and (f.liquid or f.goal() in ("in", "over") and
                                        f.goal_noun() is not None):
         return [("pour", "object", 0.8), ("drop", "object", 0.2)]
     if f.lemma == "knock" and not f.particles & {"over", "off", "down"} and \
+            not any(g in ("over", "off") for g, _ in f.preps) and \
             f.goal() not in ("off", "from") and f.goal_noun() not in SURFACES:
         return [("push", "object", 0.6), ("drop", "object", 0.4)]
     return [("drop", "object", 0.9), ("rotate", "object", 0.1)]
@@ -354,6 +360,10 @@ def _cover(f: Frame) -> list[Reading]:
 
 
 def _hide(f: Frame) -> list[Reading]:
+    if f.goal() == "in":  # "the box I hid the figurine in": a container
+        role = "target" if f.slot == "prep:in" else "object"
+        return [("put_in", role, 0.7), ("cover", "object" if role == "target" else "target",
+                                         0.3)]
     if f.slot in ("prep:under", "prep:with", "prep:in", "prep:behind", "instr", "subj"):
         return [("cover", "object", 1.0)]
     return [("cover", "target", 1.0)]
@@ -451,7 +461,8 @@ def _be(f: Frame) -> list[Reading]:
         return [("stack", "object", 1.0)]
     goal = f.goal()
     if goal == "under":
-        return [("cover", "target", 1.0)]
+        # "the ball under the cup" was covered; "the coaster under the mug" has it stacked on
+        return [("cover", "target", 0.6), ("stack", "target", 0.4)]
     if goal == "in":
         return [("put_in", "object", 1.0)]
     if goal == "on" and f.goal_noun() not in SURFACES and f.goal_noun() is not None:

@@ -9,7 +9,14 @@ import pytest
 
 from experiments.parser_eval import OPEN_SETS, catalogue_class, score_open
 from g2tr_belief.query import Query, Reading, parse_instruction
-from models.parser import load_embedder, load_nlp, parse, parse_detailed, vocab_match
+from models.parser import (
+    load_embedder,
+    load_nlp,
+    parse,
+    parse_detailed,
+    parse_record,
+    vocab_match,
+)
 
 DATA = Path(__file__).parent / "data"
 REAL = Path("/work/shared/data/g2tr-real/items.json")
@@ -122,6 +129,7 @@ def test_to_dict_has_the_query_and_alternatives(models):
 @pytest.mark.parametrize("path, whole, verb_role", [
     (OPEN_SETS[0], 63, 63),  # measured 65/65 after development on it (first run 62, 63)
     (OPEN_SETS[1], 48, 48),  # measured 50/50 after two fixes (first run, held out: 48, 48)
+    (OPEN_SETS[2], 30, 30),  # measured 32/32 after three fixes (first run, held out: 29, 29)
 ])
 def test_open_sets_committed_baseline(models, path, whole, verb_role):
     items = json.loads(path.read_text())["items"]
@@ -145,3 +153,12 @@ def test_real_clip_instructions_all_parse(models):
     labels = json.loads((DATA / "parser_real_labels.json").read_text())["items"]
     items = json.loads(REAL.read_text())["items"]
     assert sum(_right(parse(it["instruction"]), labels[it["id"]]) for it in items) == len(items)
+
+
+def test_parse_record_carries_the_readings(models):
+    rec = parse_record("Fetch the crock I put the lid on")
+    assert rec.instruction == "Fetch the crock I put the lid on"
+    assert [(a.verb, a.role) for a in rec.alternatives] == [("cover", "target"),
+                                                            ("stack", "target")]
+    assert rec.temporal_question == parse("Fetch the crock I put the lid on").temporal_question
+    assert parse_record("Give me the tumbler I filled").alternatives == ()
