@@ -304,6 +304,8 @@ _PARTICLE_WORDS = frozenset({"over", "off", "up", "down", "out", "around", "asid
                              "back", "round", "in", "upside"})
 _REL_PRONOUNS = frozenset({"that", "which", "who", "whom"})
 _FREE_RELATIVES = frozenset({"whatever", "whichever"})
+_STACK_POSITION = frozenset({"top", "topmost", "uppermost", "highest", "bottom", "bottommost",
+                             "lowest", "undermost"})
 _ORDINAL_WORDS = {"first": 1, "earliest": 1, "second": 2, "third": 3, "fourth": 4, "last": -1,
                   "latest": -1, "final": -1, "most": None}
 _SKIP_ATTR = frozenset({"other", "same", "last", "first", "second", "third", "fourth", "final",
@@ -404,6 +406,9 @@ def _wanted(doc: Any) -> Any | None:
     wh = next((t for t in doc if t.lower_ in ("which", "what") and t.dep_ == "det"), None)
     if wh is not None:
         return wh.head
+    if doc[0].lower_ in ("what", "whatever") and root.pos_ == "VERB" and \
+            root.lemma_.lower() not in _REQUEST_VERBS:
+        return doc[0]  # "What did I pour the milk into?": the pronoun is the wanted object
     if root.lemma_ in ("end", "go", "get", "wind", "land") and "where" in low:
         subj = next((c for c in root.children if c.dep_ in ("nsubj", "nsubjpass")), None)
         if subj is not None:
@@ -438,8 +443,14 @@ def _clause_verb(head: Any, doc: Any) -> Any | None:
     for c in head.children:
         if c.dep_ in ("relcl", "acl") and c.pos_ in ("VERB", "AUX"):
             return c
-    if head.lower_ in _FREE_RELATIVES and head.head.pos_ == "VERB" and head.head.i != head.i:
+    if (head.lower_ in _FREE_RELATIVES or head.i == 0 and head.lower_ == "what") and \
+            head.head.pos_ == "VERB" and head.head.i != head.i:
         return head.head
+    for c in head.children:  # "the figurine, the one I knocked over"
+        if c.dep_ == "appos":
+            for cc in c.children:
+                if cc.dep_ in ("relcl", "acl") and cc.pos_ in ("VERB", "AUX"):
+                    return cc
     if head.dep_ in ("dobj", "nsubj", "nsubjpass", "pobj") and head.head.dep_ == "ROOT" and \
             head.head.lemma_.lower() not in _REQUEST_VERBS and head.head.pos_ == "VERB" and \
             head.head.lemma_.lower() not in ("end", "go", "wind", "land"):
@@ -497,8 +508,15 @@ def _frame(verb: Any, head: Any) -> Frame:
     if instr_verb is not None:
         main = instr_verb
         lemma = instr_verb.lemma_.lower()
+        user = next((c for c in verb.children if c.dep_ == "nsubj"), None)
+        habitual = any(c.dep_ == "prep" and _pobj(c) is None for c in instr_verb.children) or (
+            user is not None and user.pos_ in ("NOUN", "PROPN"))
         kids = kids + list(instr_verb.children)
-        slot = "instr"
+        # "the cloth I used to wipe the table": an instrument; "the coaster the mug used to sit
+        # on": "used to" of habit, and the clause is about sitting on the coaster
+        slot = None if habitual else "instr"
+        if habitual:
+            kids = [c for c in kids if not (c.lower_ in _REL_PRONOUNS and c.dep_ == "dobj")]
     if lemma in ("get", "be") and verb.tag_ in ("VBD", "VBZ", "VBP"):
         # "that got filled", "that is hidden": the participle is the verb
         part = next((c for c in kids if c.dep_ in ("acomp", "xcomp", "ccomp", "attr") and
@@ -629,8 +647,8 @@ def _state_frame(head: Any, after: int = -1, head_word: str | None = None) -> Fr
         group, obj, ex = _prep_phrase(c)
         if (group is None and not ex) or (obj is not None and obj.pos_ == "PRON"):
             continue  # "with the cup under it" says what the object holds, not an event
-        if ex & {"top", "bottom"} and obj is not None and obj.lemma_.lower() in (
-                "stack", "pile", "heap", "tower"):
+        if ex & {"top", "bottom"} and (obj is None or obj.lemma_.lower() in (
+                "stack", "pile", "heap", "tower", "top", "bottom")):
             return Frame(lemma="be", slot="subj", extra=frozenset(ex),
                          head=head_word if after >= 0 else _lemma(head))
         if group == "under" and obj is not None:
@@ -798,6 +816,12 @@ def _event_readings(text: str) -> tuple[list[tuple[str, str, float]], str | None
     verb = _clause_verb(head, doc)
     if verb is None:
         f = _state_frame(head)
+        pos = {c.lemma_.lower() for c in head.children if c.dep_ in ("amod", "compound")}
+        if f is None and pos & _STACK_POSITION:
+            # "the topmost block", "the bottom box": a place in a stack
+            f = Frame(lemma="be", slot="subj", head=_lemma(head),
+                      extra=frozenset({"top" if pos & {"top", "topmost", "uppermost", "highest"}
+                                       else "bottom"}), preps=(("on", "stack"),))
         if f is None and head.head.dep_ == "ROOT":
             f = _state_frame(head.head, after=head.i, head_word=_lemma(head))
         return (readings(f), "structure", f, head, doc) if f is not None else \

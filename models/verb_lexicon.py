@@ -230,8 +230,10 @@ def _put_like(f: Frame, default: str) -> list[Reading]:
         return [("cover", "target" if at_goal else "object", 0.9),
                 ("stack", "target" if at_goal else "object", 0.1)]
     if goal == "under":
-        # "I hid the coin under the saucer": the moved thing is the covered one
-        return [("cover", "object" if at_goal else "target", 0.9),
+        # "I hid the coin under the saucer": the moved thing is the covered one; "the coaster
+        # I slid under the mug" is the bottom of a stack
+        return [("cover", "object" if at_goal else "target", 0.7),
+                ("stack", "object" if at_goal else "target", 0.2),
                 ("put_in", "object" if not at_goal else "target", 0.1)]
     if goal == "near":
         return [("near", "object", 0.9), ("place", "object", 0.1)]
