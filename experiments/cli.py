@@ -281,7 +281,8 @@ def _cmd_bench(a: argparse.Namespace) -> int:
 def _cmd_experiment(a: argparse.Namespace) -> int:
     from .table1 import run_table1
 
-    out = run_table1(pairs=a.pairs, seeds=a.seeds, scheduler=a.scheduler)
+    out = run_table1(pairs=a.pairs, seeds=a.seeds, scheduler=a.scheduler,
+                     corpus_seed=a.corpus_seed, fit_seed=a.fit_seed)
     print(json.dumps(out) if a.json else json.dumps(out, indent=2))
     return 0
 
@@ -391,8 +392,13 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("experiment", help="studies")
     e.add_argument("name", choices=("table1",))
     e.add_argument("--pairs", type=_int_at_least(1), default=155)
-    e.add_argument("--seeds", type=_int_at_least(1), default=1)
-    e.add_argument("--scheduler")
+    e.add_argument("--seeds", type=_int_at_least(1), default=3)
+    e.add_argument("--corpus-seed", type=_int_at_least(0), default=0)
+    e.add_argument("--fit-seed", type=_int_at_least(0), default=1,
+                   help="corpus seed the fitted cards and the temperatures are fitted on")
+    e.add_argument("--scheduler", default="local",
+                   help="'local' (a Dask LocalCluster, the default), a scheduler address "
+                        "(tcp://host:8786), or 'inprocess'")
     e.add_argument("--json", action="store_true")
     e.set_defaults(fn=_cmd_experiment)
     return ap
