@@ -29,7 +29,7 @@ assignments ``theta`` of detections to free objects or clutter::
     p(Z, theta | X) = prod_{k free} (1 - p_d) * prod_{m -> k} p_d N(z_m; H x_k, S_k) / (1 - p_d)
                       * prod_{m -> clutter} kappa,
 
-with ``kappa`` the clutter density (false boxes per px^2 per frame). ``theta`` is drawn one
+with ``kappa`` the clutter density (false boxes per frame per px^4 of ``(cx, cy, w, h)``). ``theta`` is drawn one
 detection at a time from ``q(m -> c) ~ r_m(c)`` among the objects not yet taken (``r_m(k)`` the
 per-object factor above, ``r_m(clutter) = kappa``), and the particle's weight multiplies by
 ``p(Z, theta) / q(theta) = prod_k (1 - p_d) * prod_m sum_c r_m(c)``: a proper importance weight,
@@ -53,9 +53,10 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 
-from .kalman import MEAS_DIM, STATE_DIM, box_to_z, cv_model, measurement_cov
+from .kalman import MEAS_DIM, STATE_DIM, box_to_z, cv_model
 
-__all__ = ["ParticleParams", "ParticleSet", "systematic_resample", "FREE"]
+__all__ = ["ParticleParams", "ParticleSet", "systematic_resample", "clutter_density",
+           "groups_from_labels", "FREE"]
 
 #: Holder value of an object that is not inside or under another.
 FREE = -1
@@ -70,8 +71,10 @@ class ParticleParams:
     ----------
     n_particles : number of particles.
     p_detect : chance a free object is detected (detector card).
-    clutter_density : false boxes per px^2 per frame (the card's clutter per frame over the
-        image area).
+    clutter_density : density of false boxes per frame over the measurement space
+        ``(cx, cy, w, h)``, per px^4: the card's clutter per frame over the image area and over
+        the range of box sizes (:func:`clutter_density`; 0.2 a frame on 640 x 480 with sides up
+        to 200 px is 1.6e-11).
     p_switch : per close look-alike pair, the chance the tracker swaps them (tracker card).
     p_lost : chance a free object overlapping a container goes inside / under it (tracker card:
         the single-object tracker loses it).
@@ -82,20 +85,20 @@ class ParticleParams:
     container_ratio : a container must be at least this many times the object's area (a ball
         under a cup, not one cup under another passing by).
     accel_std, meas_std : (4,) Kalman noise of ``cx, cy, w, h`` as fractions of the object size
-        (``cv_model`` / ``measurement_cov`` with ``scale``).
+        (``cv_model`` with ``scale``; the detection noise standard deviation).
     resample_ess : resample when the effective sample size is under this share of N.
     """
 
     n_particles: int = 4096
     p_detect: float = 0.9
-    clutter_density: float = 1e-6
+    clutter_density: float = 1.6e-11
     p_switch: float = 0.01
     p_lost: float = 0.02
     p_release: float = 0.01
     switch_gate: float = 1.0
     min_overlap: float = 0.3
     container_ratio: float = 1.5
-    accel_std: tuple[float, float, float, float] = (0.05, 0.05, 0.02, 0.02)
+    accel_std: tuple[float, float, float, float] = (0.1, 0.1, 0.02, 0.02)
     meas_std: tuple[float, float, float, float] = (0.06, 0.06, 0.08, 0.08)
     resample_ess: float = 0.5
 
@@ -117,6 +120,16 @@ class ParticleParams:
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
                 raise ValueError(f"ParticleParams: field '{name}': must be >= 0, got {v}")
+
+
+def clutter_density(per_frame: float, image_size: tuple[float, float],
+                    max_side: float = 200.0) -> float:
+    """False boxes per frame per px^4 of ``(cx, cy, w, h)``: ``per_frame`` of them spread
+    uniformly over the image ``(w, h)`` px and over sides up to ``max_side`` px."""
+    w, h = image_size
+    if not (per_frame > 0 and w > 0 and h > 0 and max_side > 0):
+        raise ValueError("clutter_density: per_frame, image_size and max_side must be > 0")
+    return float(per_frame / (w * h) / (max_side * max_side))
 
 
 def systematic_resample(log_w: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
@@ -200,13 +213,12 @@ class ParticleSet:
         if velocities is not None:
             x0[:, MEAS_DIM:] = np.asarray(velocities, dtype=np.float64).reshape(K, MEAS_DIM)
         self._size0 = np.sqrt(z[:, 2] * z[:, 3])
-        R0 = measurement_cov(p.meas_std, scale=self._size0)  # (K, 4, 4)
         P0 = np.zeros((K, STATE_DIM, STATE_DIM))
-        if box_std is None:
-            P0[:, :MEAS_DIM, :MEAS_DIM] = R0
+        if box_std is None:  # the measurement noise
+            s = np.asarray(p.meas_std, dtype=np.float64)[None, :] * self._size0[:, None]
         else:
             s = np.broadcast_to(np.asarray(box_std, dtype=np.float64), (K, MEAS_DIM))
-            P0[:, np.arange(4), np.arange(4)] = s * s
+        P0[:, np.arange(4), np.arange(4)] = s * s
         # velocity: about the size per 10 frames unless given
         vs = 0.1 * self._size0[:, None] * np.ones((1, MEAS_DIM))
         P0[:, np.arange(4, 8), np.arange(4, 8)] = vs * vs

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from g2tr_belief.tracking.kalman import box_to_z, cv_model, measurement_cov, predict, update
+from g2tr_belief.tracking.kalman import box_to_z, cv_model, predict, update
 from g2tr_belief.tracking.particles import (
     FREE,
     ParticleParams,
@@ -99,10 +99,9 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
     x[:, :4] = z0
     s0 = np.sqrt(z0[:, 2] * z0[:, 3])
     P = np.zeros((K, 8, 8))
-    P[:, :4, :4] = measurement_cov(p.meas_std, scale=s0)
+    P[:, np.arange(4), np.arange(4)] = (np.asarray(p.meas_std)[None, :] * s0[:, None]) ** 2
     P[:, np.arange(4, 8), np.arange(4, 8)] = (0.1 * s0[:, None]) ** 2
     hyps = [(x, P, np.full(K, FREE), 0.0)]
-    H = np.eye(4, 8)
     lmiss = math.log1p(-p.p_detect)
     # the card's probabilities are per frame; a step spans dt frames
     p_lost, p_switch = 1 - (1 - p.p_lost) ** dt, 1 - (1 - p.p_switch) ** dt
@@ -110,8 +109,8 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
     for Z in dets:
         children = []
         for x, P, h, lw in hyps:
-            F, Q, _ = cv_model(dt, p.accel_std, scale=_size(x))
-            xp, Pp = predict(x, P, F, Q)
+            _, Q, _ = cv_model(dt, p.accel_std, scale=_size(x))
+            xp, Pp = predict(x, P, Q, int(dt))
             xp[h != FREE], Pp[h != FREE] = x[h != FREE], P[h != FREE]  # held: frozen
             # hide
             hide_opts = [(h, 0.0)]
@@ -152,7 +151,7 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
                         a, b = pr
                         xs[[a, b]], Ps[[a, b]] = xs[[b, a]], Ps[[b, a]]
                     base = lw + lh + math.log(q) + lmiss * free.sum()
-                    children.extend(_assignments(xs, Ps, free, Z, p, H, base, hh))
+                    children.extend(_assignments(xs, Ps, free, Z, p, base, hh))
         lws = np.array([c[3] for c in children])
         keep = lws >= lws.max() + math.log(prune)
         wn = np.exp(lws - lws.max())
@@ -164,16 +163,16 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
     return [(c[0], c[2], float(wi)) for c, wi in zip(hyps, w)], dropped
 
 
-def _assignments(x, P, free, Z, p, H, base, h):
+def _assignments(x, P, free, Z, p, base, h):
     """Children of one predicted hypothesis: every one-to-one assignment of detections to free
     objects or clutter, with the Kalman update of the objects that took one."""
     K, M = len(x), len(Z)
-    R = measurement_cov(p.meas_std, scale=_size(x))  # (K, 4, 4)
+    r = (np.asarray(p.meas_std)[None, :] * _size(x)[:, None]) ** 2  # (K, 4) diagonal of R
     z = box_to_z(Z) if M else np.zeros((0, 4))
     upd, ll = {}, np.full((K, M), -np.inf)
     for k in np.flatnonzero(free):
         for m in range(M):
-            xu, Pu, l = update(x[k], P[k], z[m], H, R[k])
+            xu, Pu, l = update(x[k], P[k], z[m], r[k])
             upd[k, m] = (xu, Pu)
             ll[k, m] = float(l) + math.log(p.p_detect) - math.log1p(-p.p_detect)
     out = []
