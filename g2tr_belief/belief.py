@@ -39,12 +39,14 @@ from .history import TrackView
 from .identity import identity_loglik
 from .interaction import Segment, extract_segments
 from .likelihoods import Cards
+from .lookalikes import resolve_holders
 from .measurements import HAND_LABELS, MeasurementBuilder, MeasurementState
 from .observations import Detections, Observation, ObservationLog, Track, VideoInfo
 from .params import BeliefParams
 from .posterior import Posterior, answer_query, mix_posteriors
 from .query import Query, parse_instruction
 from .track_store import TrackStore, TrackStoreState
+from .tracking.particles import ParticleParams, clutter_density
 from .tracking.tracker import MultiObjectTracker
 
 __all__ = ["Belief", "BeliefParams", "BeliefState", "CheckpointError", "HAND_LABELS"]
@@ -182,10 +184,24 @@ class Belief:
         tv = self.track_views() if tracks is None else tracks
         cp = replace(self.params.containment, p_detect=self.cards.detector.p_detect,
                      occluder_accuracy=self.cards.occluder.accuracy)
-        return infer_holders(tv, np.asarray(self._tracks.dense_frames, dtype=np.int64), self.video.fps, cp,
-                             occluders=self._evidence.occluders(),
-                             hand_boxes=self._evidence.hand_boxes(),
-                             end_frame=self.video.current_frame, image_size=self.video.size)
+        dense = np.asarray(self._tracks.dense_frames, dtype=np.int64)
+        factored = infer_holders(tv, dense, self.video.fps, cp,
+                                 occluders=self._evidence.occluders(),
+                                 hand_boxes=self._evidence.hand_boxes(),
+                                 end_frame=self.video.current_frame, image_size=self.video.size)
+        return resolve_holders(tv, factored, self._tracks.frame_boxes, dense,
+                               self.video.current_frame, particle_params=self._particle_params(),
+                               params=self.params.lookalikes)
+
+    def _particle_params(self) -> ParticleParams:
+        """The particle set's model from the cards: the tracker's switch and loss rates, the
+        detector's detection and clutter rates over the image."""
+        det, trk = self.cards.detector, self.cards.tracker
+        w, h = self.video.size
+        size = (float(w), float(h)) if w > 0 and h > 0 else (640.0, 480.0)  # unknown: VGA
+        return ParticleParams(p_switch=trk.p_switch, p_lost=trk.p_lost, p_detect=det.p_detect,
+                              clutter_density=clutter_density(max(det.clutter_per_frame, 1e-6),
+                                                              size))
 
     def containment_graph(self) -> Any:
         return containment_graph(self.holders())

@@ -86,6 +86,9 @@ class HolderBelief:
     hypotheses: tuple[Holder, ...]
     since: int  # frame the track was last seen
     log_evidence: Mapping[str, float] = field(default_factory=dict)
+    # which belief made it: "factored" (this module) or "particles" (lookalikes.py, where the
+    # holders are look-alikes that came close or several)
+    source: str = "factored"
 
     def p(self, holder: int | str) -> float:
         return sum(h.p for h in self.hypotheses if h.holder == holder)

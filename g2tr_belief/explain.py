@@ -48,5 +48,8 @@ def format_explanation(post: Posterior, top: int = 4) -> str:
             hs = ", ".join((f"{'inside/under' if h.kind == 'in' else 'came back as'} "
                             f"t{h.holder}" if isinstance(h.holder, int) else str(h.holder))
                            + f" {h.p:.2f}" for h in hb.hypotheses[:3])
-            lines.append(f"Containment: t{k} unseen since frame {hb.since}: {hs}")
+            how = [n for n in hb.log_evidence if n.startswith("particle set")]
+            src = (f"{how[0]}, {int(hb.log_evidence[how[0]])} particles" if how
+                   else "factored belief")
+            lines.append(f"Containment: t{k} unseen since frame {hb.since}: {hs} [{src}]")
     return "\n".join(lines)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from .arrival import ArrivalParams
 from .containment import ContainmentParams
 from .interaction import SegmentParams
+from .lookalikes import LookalikeParams
 from .posterior import PosteriorParams
 from .stitching import StitchParams
 from .tracking.tracker import TrackerParams
@@ -32,3 +33,5 @@ class BeliefParams:
     isolated_gap: int = 5
     stitching: StitchParams = field(default_factory=StitchParams)
     arrival: ArrivalParams = field(default_factory=ArrivalParams)
+    # the particle set where the factored holders are ambiguous (lookalikes.py)
+    lookalikes: LookalikeParams = field(default_factory=LookalikeParams)

@@ -48,6 +48,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -194,7 +195,7 @@ class ParticleSet:
             raise ValueError("ParticleSet: field 'boxes': need finite boxes with x2 > x1, y2 > y1")
         self.K = K
         N = p.n_particles
-        dd = {"dtype": torch.float64, "device": self.device}
+        dd: dict[str, Any] = {"dtype": torch.float64, "device": self.device}
         self._dd = dd
         g = np.full(K, -1) if groups is None else np.asarray(groups, dtype=np.int64)
         c = np.zeros(K, dtype=bool) if containers is None else np.asarray(containers, dtype=bool)
@@ -322,6 +323,17 @@ class ParticleSet:
     def _rand(self, *shape: int) -> torch.Tensor:
         return torch.rand(shape, generator=self.generator, **self._dd)
 
+    def _strata(self, cols: int) -> torch.Tensor:
+        """(N, cols) uniforms stratified over the particles: column ``k`` holds one draw in each
+        of ``[i/N, (i+1)/N)``, in random order. Each is uniform, as the transition needs, and a
+        transition of probability ``q`` then moves ``floor(N q)`` or ``ceil(N q)`` of the
+        particles sharing a state, not a binomial number of them: the variance of systematic
+        resampling rather than of independent draws."""
+        N = self.n
+        ranks = torch.stack([torch.randperm(N, generator=self.generator, device=self.device)
+                             for _ in range(cols)], 1).to(self.x.dtype)
+        return (ranks + self._rand(N, cols)) / N
+
     def _transition(self, dt: float) -> None:
         p = self.params
         N, K = self.n, self.K
@@ -330,7 +342,7 @@ class ParticleSet:
         # release: a held object comes free at its carrier's place
         if p.p_release > 0:
             pr = 1.0 - (1.0 - p.p_release) ** steps
-            rel = (~free) & (self._rand(N, K) < pr)
+            rel = (~free) & (self._strata(K) < pr)
             if bool(rel.any()):
                 bz = self.boxes()
                 newx = self.x.clone()
@@ -351,7 +363,7 @@ class ParticleSet:
             w = torch.where(ok, ov, torch.zeros_like(ov))
             tot = w.sum(-1)  # (N, K)
             ph = 1.0 - (1.0 - p.p_lost) ** steps
-            hide = (tot > 0) & (self._rand(N, K) < ph)
+            hide = (tot > 0) & (self._strata(K) < ph)
             if bool(hide.any()):
                 cum = torch.cumsum(w / tot.clamp(min=1e-300)[..., None], -1)
                 u = self._rand(N, K)[..., None]
@@ -374,7 +386,7 @@ class ParticleSet:
                 probs = close.to(self.x.dtype) * ps
                 stay = (1.0 - probs.sum(-1)).clamp(min=0.0)
                 cum = torch.cumsum(torch.cat([stay[:, None], probs], -1), -1)
-                u = self._rand(N)[:, None] * cum[:, -1:]
+                u = self._strata(1) * cum[:, -1:]
                 pick = (cum < u).sum(-1)  # 0: no switch, i: pair i - 1
                 sw = pick > 0
                 if bool(sw.any()):

@@ -117,7 +117,7 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
             free = h == FREE
             for k in range(K):
                 new = []
-                for hh, l in hide_opts:
+                for hh, lo in hide_opts:
                     fr = hh == FREE
                     w = np.array([_overlap(xp[k, :4], xp[j, :4]) if j != k and fr[j] and fr[k]
                                   and containers[j] and xp[j, 2] * xp[j, 3]
@@ -125,13 +125,13 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
                                   else 0.0 for j in range(K)])
                     w[w < p.min_overlap] = 0.0
                     if w.sum() == 0:
-                        new.append((hh, l))
+                        new.append((hh, lo))
                         continue
-                    new.append((hh, l + math.log1p(-p_lost)))
+                    new.append((hh, lo + math.log1p(-p_lost)))
                     for j in np.flatnonzero(w):
                         h2 = hh.copy()
                         h2[k] = j
-                        new.append((h2, l + math.log(p_lost * w[j] / w.sum())))
+                        new.append((h2, lo + math.log(p_lost * w[j] / w.sum())))
                 hide_opts = new
             for hh, lh in hide_opts:
                 free = hh == FREE
@@ -142,7 +142,7 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
                 probs = np.array([p_switch] * len(pairs))
                 stay = max(0.0, 1.0 - probs.sum())
                 tot = stay + probs.sum()
-                sw_opts = [(None, stay / tot)] + [(pr, q / tot) for pr, q in zip(pairs, probs)]
+                sw_opts = [(None, stay / tot)] + [(pr, q / tot) for pr, q in zip(pairs, probs, strict=False)]
                 for pr, q in sw_opts:
                     if q <= 0:
                         continue
@@ -156,11 +156,11 @@ def enumerate_posterior(start: np.ndarray, dets: list[np.ndarray], p: ParticlePa
         keep = lws >= lws.max() + math.log(prune)
         wn = np.exp(lws - lws.max())
         dropped += float(wn[~keep].sum() / wn.sum())
-        hyps = [c for c, k in zip(children, keep) if k]
+        hyps = [c for c, k in zip(children, keep, strict=False) if k]
     lws = np.array([c[3] for c in hyps])
     w = np.exp(lws - lws.max())
     w /= w.sum()
-    return [(c[0], c[2], float(wi)) for c, wi in zip(hyps, w)], dropped
+    return [(c[0], c[2], float(wi)) for c, wi in zip(hyps, w, strict=False)], dropped
 
 
 def _assignments(x, P, free, Z, p, base, h):
@@ -172,9 +172,9 @@ def _assignments(x, P, free, Z, p, base, h):
     upd, ll = {}, np.full((K, M), -np.inf)
     for k in np.flatnonzero(free):
         for m in range(M):
-            xu, Pu, l = update(x[k], P[k], z[m], r[k])
+            xu, Pu, lik = update(x[k], P[k], z[m], r[k])
             upd[k, m] = (xu, Pu)
-            ll[k, m] = float(l) + math.log(p.p_detect) - math.log1p(-p.p_detect)
+            ll[k, m] = float(lik) + math.log(p.p_detect) - math.log1p(-p.p_detect)
     out = []
     opts = [None] + [int(k) for k in np.flatnonzero(free)]
     for combo in itertools.product(opts, repeat=M):

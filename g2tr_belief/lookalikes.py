@@ -1,0 +1,208 @@
+"""Where the factored belief is ambiguous, the particle set decides which holder hides an object.
+
+The factored containment (:mod:`g2tr_belief.containment`) hands a hidden object to the *track*
+it vanished under, and the tracker's one association decides which cup that track ends on. Among
+look-alike containers that later came close (a shell game's swaps) that one association is a
+guess the belief cannot doubt: a swap at a crossing moves all the mass to the wrong cup.
+
+:func:`resolve_holders` finds those cases, a hidden object whose holder hypotheses are several
+(two or more tracks with real mass) or are look-alikes that came close together after it
+vanished, and replays the detections around them through a Rao-Blackwellised
+:class:`~g2tr_belief.tracking.particles.ParticleSet`: the hidden object and every look-alike of
+its holders, from the last frame the object was seen to the answer frame. The particles' mass on
+"the object's carrier ends at track ``j``'s box" replaces the factored belief's split of the
+"inside / under a track" mass; the "gone", "in place" and "came back as" hypotheses keep theirs.
+Everywhere else the factored belief stands; each :class:`HolderBelief` says which made it
+(``source``), and :func:`~g2tr_belief.explain.format_explanation` prints it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from .containment import Holder, HolderBelief
+from .geometry import box_centre, box_size, iou_matrix
+from .history import TrackView
+from .tracking.particles import ParticleParams, ParticleSet
+
+__all__ = ["LookalikeParams", "resolve_holders", "lookalike_group", "default_device"]
+
+
+@dataclass(frozen=True, slots=True)
+class LookalikeParams:
+    """When the particle set is switched on, and how it runs.
+
+    Attributes
+    ----------
+    enabled : switch the particle set on where the factored belief is ambiguous.
+    n_particles : particles per ambiguous object.
+    close_gate : centre distance, in sizes, under which two look-alikes "came close".
+    second_holder : mass a second holder hypothesis needs for the holders to be ambiguous.
+    match_iou : a detection this close to a track's box at a frame is that track's.
+    seed : seed of the particle set's ``torch.Generator`` (answers are reproducible).
+    """
+
+    enabled: bool = True
+    n_particles: int = 1024
+    close_gate: float = 1.5
+    second_holder: float = 0.05
+    match_iou: float = 0.3
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.n_particles < 1:
+            raise ValueError(f"LookalikeParams: field 'n_particles': must be >= 1, "
+                             f"got {self.n_particles}")
+        for name in ("close_gate", "second_holder", "match_iou"):
+            v = getattr(self, name)
+            if not (v >= 0 and math.isfinite(v)):
+                raise ValueError(f"LookalikeParams: field '{name}': must be >= 0, got {v}")
+
+
+def default_device() -> torch.device:
+    """The GPU where torch sees one, else the CPU."""
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def _top_colour(tv: TrackView) -> str | None:
+    return max(tv.colors.items(), key=lambda kv: kv[1])[0] if tv.colors else None
+
+
+def _alike(a: TrackView, b: TrackView) -> bool:
+    """Same most likely class and no differing colour: the detector cannot tell them apart."""
+    if a.top_class != b.top_class:
+        return False
+    ca, cb = _top_colour(a), _top_colour(b)
+    return ca is None or cb is None or ca == cb
+
+
+def lookalike_group(holder_ids: Sequence[int], tracks: Sequence[TrackView],
+                    after: int) -> list[int]:
+    """The holders and every track alike to one of them seen after frame ``after``."""
+    by_id = {tv.id: tv for tv in tracks}
+    group = [k for k in holder_ids if k in by_id]
+    for tv in tracks:
+        if tv.id in group or tv.n_seen == 0 or tv.last_seen <= after:
+            continue
+        if any(_alike(tv, by_id[k]) for k in holder_ids if k in by_id):
+            group.append(tv.id)
+    return sorted(group)
+
+
+def _came_close(group: Sequence[TrackView], frames: NDArray[np.int64], gate: float) -> bool:
+    """Two tracks of the group seen at one frame with centres within ``gate`` sizes."""
+    for f in frames:
+        seen = [tv.box_at(int(f)) for tv in group if tv.seen_near(int(f), 0)]
+        boxes = np.array([b for b in seen if b is not None]).reshape(-1, 4)
+        if len(boxes) < 2:
+            continue
+        c, s = box_centre(boxes), box_size(boxes)
+        size = np.sqrt(np.maximum(s[:, 0] * s[:, 1], 1.0))
+        d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
+        lim = gate * 0.5 * (size[:, None] + size[None, :])
+        iu = np.triu_indices(len(boxes), 1)
+        if np.any(d[iu] < lim[iu]):
+            return True
+    return False
+
+
+def _frame_detections(f: int, frame_boxes: Mapping[int, NDArray[np.float64]],
+                      related: Sequence[TrackView], iou: float) -> NDArray[np.float64]:
+    """The frame's measured boxes that belong to one of ``related`` (by IoU with its box)."""
+    B = frame_boxes.get(f)
+    if B is None or len(B) == 0:
+        return np.zeros((0, 4))
+    mine = [tv.box_at(f) for tv in related if tv.seen_near(f, 0)]
+    ref = np.array([b for b in mine if b is not None]).reshape(-1, 4)
+    if len(ref) == 0:
+        return np.zeros((0, 4))
+    keep = iou_matrix(B, ref).max(axis=1) >= iou
+    return np.asarray(B[keep], dtype=np.float64)
+
+
+def resolve_holders(tracks: Sequence[TrackView], holders: Mapping[int, HolderBelief],
+                    frame_boxes: Mapping[int, NDArray[np.float64]], dense_frames: Sequence[int],
+                    end_frame: int, *, particle_params: ParticleParams, params: LookalikeParams | None = None,
+                    device: torch.device | None = None) -> dict[int, HolderBelief]:
+    """Holder beliefs with the ambiguous ones decided by the particle set.
+
+    Parameters
+    ----------
+    tracks : every object track.
+    holders : the factored holder beliefs at ``end_frame`` (:func:`~g2tr_belief.containment.
+        infer_holders`).
+    frame_boxes : frame -> (M, 4) px, every box measured at each stepped frame.
+    dense_frames : frames a whole-image detector looked at (the particle set's steps).
+    end_frame : the answer frame.
+    particle_params : the particle set's model (the cards' rates).
+    params : when to switch it on.
+    device : where the particles live (default: :func:`default_device`).
+
+    Returns
+    -------
+    dict
+        ``holders`` with the ambiguous entries replaced; each replaced one has ``source``
+        ``"particles"`` and says over which tracks in ``log_evidence``.
+    """
+    lp = params or LookalikeParams()
+    out = dict(holders)
+    if not lp.enabled:
+        return out
+    by_id = {tv.id: tv for tv in tracks}
+    dense = np.asarray(dense_frames, dtype=np.int64)
+    dev = default_device() if device is None else device
+    for h, hb in holders.items():
+        inside = [x for x in hb.hypotheses if x.kind == "in" and isinstance(x.holder, int)
+                  and x.holder in by_id]
+        if not inside or h not in by_id:
+            continue
+        cand = [int(x.holder) for x in inside if x.p > 0.01]  # type: ignore[arg-type]
+        if not cand:
+            continue
+        t0 = hb.since
+        group_ids = lookalike_group(cand, tracks, t0)
+        group = [by_id[k] for k in group_ids]
+        later = dense[(dense > t0) & (dense <= end_frame)]
+        several = sum(x.p >= lp.second_holder for x in inside) >= 2
+        close = len(group) >= 2 and _came_close(group, later, lp.close_gate)
+        if not (several or close):
+            continue
+        start = [tv for tv in group if tv.box_at(t0) is not None and tv.first_seen <= t0]
+        ends = [tv for tv in group if tv.seen_near(end_frame, 0) or tv.last_seen >= end_frame
+                or tv.id in cand]
+        if not start or not ends:
+            continue
+        objs = start + [by_id[h]]
+        boxes0 = np.array([tv.box_at(t0) for tv in objs], dtype=np.float64)
+        g = torch.Generator(device=dev).manual_seed(lp.seed)
+        pp = replace(particle_params, n_particles=lp.n_particles)
+        ps = ParticleSet(boxes0, g, pp, groups=[0] * len(start) + [1],
+                         containers=[True] * len(start) + [False])
+        related = group + [by_id[h]]
+        prev = t0
+        for f in later:
+            Z = _frame_detections(int(f), frame_boxes, related, lp.match_iou)
+            ps.step(Z, float(f - prev))
+            prev = int(f)
+        end_boxes = np.array([tv.box_at(end_frame) for tv in ends], dtype=np.float64)
+        mp = ps.match_p(end_boxes)[-1]  # the hidden object's carrier over the end boxes
+        matched = mp[:-1]
+        if matched.sum() <= 0:
+            continue
+        m_in = sum(x.p for x in inside)
+        rest = [x for x in hb.hypotheses if x not in inside]
+        new_in = [Holder(ends[i].id, float(m_in * matched[i] / matched.sum()))
+                  for i in range(len(ends)) if matched[i] > 0]
+        hyps = tuple(sorted(rest + new_in, key=lambda x: -x.p))
+        ev = dict(hb.log_evidence)
+        ev[f"particle set over t{', t'.join(str(tv.id) for tv in start)} "
+           f"({'several holders' if several else 'look-alikes came close'})"] = float(ps.n)
+        out[h] = HolderBelief(track=h, hypotheses=hyps, since=t0, log_evidence=ev,
+                              source="particles")
+    return out
