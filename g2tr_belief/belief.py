@@ -22,7 +22,7 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,8 +46,10 @@ from .params import BeliefParams
 from .posterior import Posterior, answer_query, mix_posteriors
 from .query import Query, parse_instruction
 from .track_store import TrackStore, TrackStoreState
-from .tracking.particles import ParticleParams, clutter_density
 from .tracking.tracker import MultiObjectTracker
+
+if TYPE_CHECKING:  # torch only where the particle set runs (lookalikes.py)
+    from .tracking.particles import ParticleParams
 
 __all__ = ["Belief", "BeliefParams", "BeliefState", "CheckpointError", "HAND_LABELS"]
 
@@ -193,9 +195,13 @@ class Belief:
                                self.video.current_frame, particle_params=self._particle_params(),
                                params=self.params.lookalikes)
 
-    def _particle_params(self) -> ParticleParams:
+    def _particle_params(self) -> ParticleParams | None:
         """The particle set's model from the cards: the tracker's switch and loss rates, the
-        detector's detection and clutter rates over the image."""
+        detector's detection and clutter rates over the image (``None`` when it is off)."""
+        if not self.params.lookalikes.enabled:
+            return None
+        from .tracking.particles import ParticleParams, clutter_density
+
         det, trk = self.cards.detector, self.cards.tracker
         w, h = self.video.size
         size = (float(w), float(h)) if w > 0 and h > 0 else (640.0, 480.0)  # unknown: VGA

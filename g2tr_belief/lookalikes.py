@@ -21,15 +21,19 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
 
 from .containment import Holder, HolderBelief
 from .geometry import box_centre, box_size, iou_matrix
 from .history import TrackView
-from .tracking.particles import ParticleParams, ParticleSet
+
+if TYPE_CHECKING:  # torch is imported only when the particle set runs
+    import torch
+
+    from .tracking.particles import ParticleParams
 
 __all__ = ["LookalikeParams", "resolve_holders", "lookalike_group", "default_device"]
 
@@ -40,7 +44,9 @@ class LookalikeParams:
 
     Attributes
     ----------
-    enabled : switch the particle set on where the factored belief is ambiguous.
+    enabled : switch the particle set on where the factored belief is ambiguous. Off by
+        default: on the library's shell game it moved the answers (q0 7/10 right either way,
+        q1 7/10 -> 5/10 over seeds 0-9), see the README.
     n_particles : particles per ambiguous object.
     close_gate : centre distance, in sizes, under which two look-alikes "came close".
     second_holder : mass a second holder hypothesis needs for the holders to be ambiguous.
@@ -48,9 +54,9 @@ class LookalikeParams:
     seed : seed of the particle set's ``torch.Generator`` (answers are reproducible).
     """
 
-    enabled: bool = True
+    enabled: bool = False
     n_particles: int = 1024
-    close_gate: float = 1.5
+    close_gate: float = 2.5
     second_holder: float = 0.05
     match_iou: float = 0.3
     seed: int = 0
@@ -67,6 +73,8 @@ class LookalikeParams:
 
 def default_device() -> torch.device:
     """The GPU where torch sees one, else the CPU."""
+    import torch
+
     return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
@@ -127,8 +135,9 @@ def _frame_detections(f: int, frame_boxes: Mapping[int, NDArray[np.float64]],
 
 
 def resolve_holders(tracks: Sequence[TrackView], holders: Mapping[int, HolderBelief],
-                    frame_boxes: Mapping[int, NDArray[np.float64]], dense_frames: Sequence[int],
-                    end_frame: int, *, particle_params: ParticleParams, params: LookalikeParams | None = None,
+                    frame_boxes: Mapping[int, NDArray[np.float64]],
+                    dense_frames: Sequence[int] | NDArray[np.int64],
+                    end_frame: int, *, particle_params: ParticleParams | None, params: LookalikeParams | None = None,
                     device: torch.device | None = None) -> dict[int, HolderBelief]:
     """Holder beliefs with the ambiguous ones decided by the particle set.
 
@@ -152,8 +161,11 @@ def resolve_holders(tracks: Sequence[TrackView], holders: Mapping[int, HolderBel
     """
     lp = params or LookalikeParams()
     out = dict(holders)
-    if not lp.enabled:
+    if not lp.enabled or particle_params is None:
         return out
+    import torch
+
+    from .tracking.particles import ParticleSet
     by_id = {tv.id: tv for tv in tracks}
     dense = np.asarray(dense_frames, dtype=np.int64)
     dev = default_device() if device is None else device

@@ -61,7 +61,7 @@ def test_particles_follow_the_cup_when_the_tracker_swapped(make_view) -> None:
     tracks, holders, fb, frames = _views(make_view, tracker_swaps=True)
     pp = ParticleParams(p_switch=0.01, p_lost=0.02)
     out = resolve_holders(tracks, holders, fb, frames.tolist(), int(frames[-1]),
-                          particle_params=pp, params=LookalikeParams(n_particles=1024))
+                          particle_params=pp, params=LookalikeParams(enabled=True, n_particles=1024))
     hb = out[3]
     assert hb.source == "particles"
     # the factored belief said "in track 1"; the cup that hid the ball ends as track 2
@@ -75,9 +75,9 @@ def test_factored_belief_kept_where_nothing_is_ambiguous(make_view) -> None:
     tracks, holders, fb, frames = _views(make_view, tracker_swaps=False)
     far = [tracks[0], tracks[2]]  # no look-alike twin: nothing to confuse
     out = resolve_holders(far, holders, fb, frames.tolist(), int(frames[-1]),
-                          particle_params=ParticleParams())
+                          particle_params=ParticleParams(),
+                          params=LookalikeParams(enabled=True))
     assert out[3] is holders[3] and out[3].source == "factored"
     off = resolve_holders(tracks, holders, fb, frames.tolist(), int(frames[-1]),
-                          particle_params=ParticleParams(),
-                          params=LookalikeParams(enabled=False))
+                          particle_params=ParticleParams())  # off by default
     assert off[3] is holders[3]

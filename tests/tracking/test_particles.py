@@ -236,7 +236,11 @@ def _params() -> ParticleParams:
                           clutter_density=1e-10)
 
 
-@pytest.mark.parametrize("name", list(GAMES))
+@pytest.mark.parametrize("name", [
+    "2 cups, 1 swap", "3 cups, 1 swap",
+    # the two-swap games enumerate 450-1000 hypotheses a frame in Python: about a minute
+    pytest.param("2 cups, 2 swaps", marks=pytest.mark.slow),
+    pytest.param("3 cups, 2 swaps", marks=pytest.mark.slow)])
 def test_particle_posterior_matches_exact_enumeration(name: str) -> None:
     n_cups, swaps = GAMES[name]
     start, dets, end = shell_game(n_cups, swaps, np.random.default_rng(3))
