@@ -181,18 +181,21 @@ class Belief:
         """What the tracker knows about every confirmed object (hands and clutter excluded)."""
         return self._tracks.views(self.video.fps)
 
-    def holders(self, tracks: Sequence[TrackView] | None = None) -> dict[int, HolderBelief]:
-        """Holder beliefs at the last frame for every track not seen there."""
+    def holders(self, tracks: Sequence[TrackView] | None = None,
+                end_frame: int | None = None) -> dict[int, HolderBelief]:
+        """Holder beliefs at ``end_frame`` (default the last frame) for every track not seen
+        there."""
         tv = self.track_views() if tracks is None else tracks
         cp = replace(self.params.containment, p_detect=self.cards.detector.p_detect,
                      occluder_accuracy=self.cards.occluder.accuracy)
         dense = np.asarray(self._tracks.dense_frames, dtype=np.int64)
+        end = self.video.current_frame if end_frame is None else int(end_frame)
         factored = infer_holders(tv, dense, self.video.fps, cp,
                                  occluders=self._evidence.occluders(),
                                  hand_boxes=self._evidence.hand_boxes(),
-                                 end_frame=self.video.current_frame, image_size=self.video.size)
+                                 end_frame=end, image_size=self.video.size)
         return resolve_holders(tv, factored, self._tracks.frame_boxes, dense,
-                               self.video.current_frame, particle_params=self._particle_params(),
+                               end, particle_params=self._particle_params(),
                                params=self.params.lookalikes)
 
     def _particle_params(self) -> ParticleParams | None:
@@ -232,10 +235,21 @@ class Belief:
 
     # ------------------------------------------------------------------ queries
     def posterior(self, query: Query | str,
-                  clarified: Sequence[ClarifyAnswer] = ()) -> Posterior:
-        """The answer to ``query`` (a parsed :class:`Query`, or an instruction to parse);
-        ``clarified``: the person's answers to clarifying questions (:mod:`.clarify`), taken as
-        identity evidence.
+                  clarified: Sequence[ClarifyAnswer] = (), *, frame: int | None = None,
+                  smooth: bool | None = None) -> Posterior:
+        """The answer to ``query`` (a parsed :class:`Query`, or an instruction to parse).
+
+        Parameters
+        ----------
+        clarified : the person's answers to clarifying questions (:mod:`.clarify`), taken as
+            identity evidence.
+        frame : the frame the answer is for (where was it at ``frame``); default the current
+            (last) frame. Identity uses the whole video's evidence; holders are those at
+            ``frame``.
+        smooth : for a past ``frame``, give each answer's box from its carrier's track smoothed
+            with the detections before *and after* ``frame`` (:func:`~g2tr_belief.smoothing.
+            smooth_track`, robust to wrong detections). Default: when the whole video has been
+            stepped.
 
         An instruction with several readings (``query.alternatives``, or the ``alternatives``
         of a ``parse`` record of the same instruction) is answered under each, and the answers
@@ -246,30 +260,64 @@ class Belief:
         self.advance()
         tracks = self.track_views()
         arr = self.arrivals(tracks)
+        v = self.video
+        t = v.current_frame if frame is None else int(frame)
+        if not 0 <= t <= v.current_frame:
+            raise ValueError(f"posterior: field 'frame': {t} outside 0..{v.current_frame}")
         segs = self.segments(tracks, arr)
-        holders = self.holders(tracks)
+        holders = self.holders(tracks, end_frame=t)
         parts = part_of({tv.id: tv for tv in tracks}, arr, self.video.fps)
         readings = self._evidence.readings_for(q)
         if len(readings) == 1:
-            return self._answer(readings[0].query if q.alternatives else q, tracks, segs,
-                                holders, parts, clarified)
-        return mix_posteriors(q, [(r.p, self._answer(r.query, tracks, segs, holders, parts,
-                                                     clarified))
-                                  for r in readings], self.params.posterior.same_box_iou)
+            post = self._answer(readings[0].query if q.alternatives else q, tracks, segs,
+                                holders, parts, clarified, t)
+        else:
+            post = mix_posteriors(q, [(r.p, self._answer(r.query, tracks, segs, holders, parts,
+                                                         clarified, t))
+                                      for r in readings], self.params.posterior.same_box_iou)
+        whole = self.cursor >= v.current_frame
+        if frame is None or not (whole if smooth is None else smooth):
+            return post
+        return self._smoothed_boxes(post, tracks, t)
 
     def _answer(self, q: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
                 holders: Mapping[int, HolderBelief], parts: Mapping[int, int],
-                clarified: Sequence[ClarifyAnswer] = ()) -> Posterior:
-        """The posterior of one reading."""
+                clarified: Sequence[ClarifyAnswer] = (), frame: int | None = None) -> Posterior:
+        """The posterior of one reading, at ``frame`` (default the current frame)."""
         ev, v = self._evidence, self.video
+        frame = v.current_frame if frame is None else frame
         ident = identity_loglik(tracks, q, ev.identity(self.cards))
         ident.update(clarify_loglik(tracks, clarified))
         return answer_query(
             q, tracks, segs, ident,
             ev.time_loglik(ev.question_for(q), self.cards, v.fps, v.n_frames), holders,
-            frame=v.current_frame, n_frames=v.n_frames, fps=v.fps, params=self.params.posterior,
+            frame=frame, n_frames=v.n_frames, fps=v.fps, params=self.params.posterior,
             sub_time_ll=ev.relation_time_logliks(q, self.cards, v.fps, v.n_frames),
             parts=parts)
+
+    def _smoothed_boxes(self, post: Posterior, tracks: Sequence[TrackView], t: int) -> Posterior:
+        """``post`` with each candidate's box at ``t`` from its carrier's smoothed track (where
+        the carrier had been seen by ``t``)."""
+        from .smoothing import SmoothedTrack, SmootherParams, smooth_track
+
+        by_id = {tv.id: tv for tv in tracks}
+        sigma = float(self.cards.detector.box_sigma_px)
+        sp = SmootherParams(meas_std=(sigma, sigma, sigma, sigma))
+        cache: dict[int, SmoothedTrack] = {}
+        cands = []
+        for c in post.candidates:
+            k = int(c.carrier[1:]) if c.carrier and c.carrier[1:].isdigit() else None
+            tv = by_id.get(k) if k is not None else None
+            if tv is None or c.box is None or tv.n_seen == 0 or tv.first_seen > t:
+                cands.append(c)
+                continue
+            if tv.id not in cache:
+                cache[tv.id] = smooth_track(tv.seen_frames, tv.seen_boxes, sp,
+                                            until=max(t, tv.last_seen))
+            box = cache[tv.id].box_at(t)
+            cands.append(replace(c, box=(float(box[0]), float(box[1]), float(box[2]),
+                                         float(box[3]))))
+        return replace(post, candidates=tuple(cands))
 
     def explain(self, query: Query | str, top: int = 4) -> str:
         """A short account of the answer: what was asked, the event, the evidence that moved the

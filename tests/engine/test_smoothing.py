@@ -165,3 +165,32 @@ def test_smoothed_track_frames_and_errors() -> None:
         SmootherParams(meas_std=(1.0, 0.0, 1.0, 1.0))
     with pytest.raises(ValueError, match="first frame"):
         StreamSmoother().add(0, None)
+
+
+def test_belief_answers_at_a_past_frame_smoothed() -> None:
+    # one cup slides right 3 px a frame from frame 0 to 60 and stays; detections every 3rd
+    # frame with 3 px noise and one wrong box (40 px off) at frame 30
+    from g2tr_belief import Belief, VideoInfo
+    from g2tr_belief.observations import Detections
+
+    rng = np.random.default_rng(7)
+    recs = []
+    for f in range(0, 90, 3):
+        cx = 100.0 + 3.0 * min(f, 60)
+        b = np.array([cx - 30, 200.0, cx + 30, 260.0]) + rng.normal(0, 3.0, 4)
+        if f == 30:
+            b[[0, 2]] += 40.0
+        recs.append(Detections(source="det", frame=f, boxes=b[None], scores=np.array([0.9]),
+                               labels=("cup",)))
+    bel = Belief(VideoInfo(source="test", fps=10.0, size=(640, 480), n_frames=90))
+    bel.feed(recs)
+    now = bel.posterior("give me the cup")
+    assert now.frame == 89 and abs(0.5 * (now.box[0] + now.box[2]) - 280.0) < 8.0
+    past = bel.posterior("give me the cup", frame=30)
+    raw = bel.posterior("give me the cup", frame=30, smooth=False)
+    assert past.frame == 30
+    cx_s, cx_r = 0.5 * (past.box[0] + past.box[2]), 0.5 * (raw.box[0] + raw.box[2])
+    assert abs(cx_s - 190.0) < 10.0  # the smoothed box is where the cup was
+    assert abs(cx_s - 190.0) < abs(cx_r - 190.0)  # closer than the filtered one
+    with pytest.raises(ValueError, match="frame"):
+        bel.posterior("give me the cup", frame=500)
