@@ -37,8 +37,9 @@ from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
 from .verbs import VerbTable, default_table
 
-__all__ = ["Candidate", "Posterior", "PosteriorParams", "answer_query", "mix_posteriors",
-           "segment_posterior",
+__all__ = ["Candidate", "EventPosterior", "Posterior", "PosteriorParams", "answer_query",
+           "mix_posteriors", "segment_posterior", "event_posterior", "credible_interval",
+           "FusionAccount", "event_fusion", "hidden_stretches",
            "segment_log_prior_terms", "verb_term", "ordinal_term", "time_term", "near_term",
            "source_term", "replaced_term", "order_term", "relation_terms", "UNSEEN"]
 
@@ -63,6 +64,11 @@ class PosteriorParams:
     words_class_floor: float = 0.02  # least class fit of a track to a relation's phrase
     words_unknown: float = 0.3  # fit of a class or colour word to a track with no such evidence
     words_colour_floor: float = 0.03  # least colour fit of a track to a relation's phrase
+    credible: float = 0.9  # mass of the event time's credible interval
+    same_event_overlap: float = 0.5  # share of the shorter span: two segments are one event
+    none_window_s: float = 0.5  # s: how near the time answers' mode "no segment" puts the event
+    hidden_gap_s: float = 1.5  # s: sightings this far apart: the object was hidden between
+    handover_s: float = 0.5  # s: one track's segment ends, another's begins: one event's fragments
 
 
 @dataclass(frozen=True, slots=True)
@@ -81,6 +87,75 @@ class Candidate:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class EventPosterior:
+    """When the answer's event happened: ``p(event frame | the answer)``, with what it rests on.
+
+    ``p(t | answer) = sum_s p(s | answer) U(t; s) + p(none | answer) p(t | time answers)``: a
+    segment ``s`` (a candidate event of the tracks) holds its frames uniformly; "none of the
+    segments" leaves the time to the time answers alone. The time answers weigh the segments
+    (``time_term``: their likelihood averaged over the segment's span) but do not move the time
+    within one: the tracks place a change to the frame, a localizer only to its sigma.
+
+    Attributes
+    ----------
+    logp : (n_frames,) log-probability of the event frame given the answer.
+    fps : frames a second.
+    frame : the time of the most probable event: the median frame of the event (segments that
+        overlap its leading one by ``same_event_overlap`` of the shorter span: track fragments
+        of one object, the parts of one interaction) with the most mass; or the time answers'
+        mode when "none of the segments" holds more mass within ``none_window_s`` of it.
+    interval : frames ``(f0, f1)``, the shortest interval holding ``level`` of ``logp``'s mass.
+    level : that mass (``PosteriorParams.credible``).
+    segments : ``(segment, p(s | answer))``, most probable first (mass above 0 only).
+    p_none : ``p(none of the segments | answer)``.
+    event : the segments of the most probable event (empty when it is "none").
+    event_p : that event's mass.
+    """
+
+    logp: NDArray[np.float64]
+    fps: float
+    frame: int
+    interval: tuple[int, int]
+    level: float
+    segments: tuple[tuple[Segment, float], ...]
+    p_none: float
+    event: tuple[Segment, ...]
+    event_p: float
+
+    @property
+    def seconds(self) -> float:
+        """The time of the most probable event, s."""
+        return self.frame / self.fps
+
+    @property
+    def interval_seconds(self) -> tuple[float, float]:
+        """The credible interval, s."""
+        return self.interval[0] / self.fps, self.interval[1] / self.fps
+
+
+@dataclass(frozen=True, slots=True)
+class FusionAccount:
+    """Why the most probable event beat the one the time answers favour most, term by term.
+
+    ``terms`` are ``(name, log p(winner) - log p(rival))`` for every named term of the segment
+    posterior (the terms of ``log p(s)``, and ``identity``: the role distribution of the segment
+    times the identity evidence of its tracks); they sum to ``margin``, the log-odds of the two
+    segments (``inf`` when a term rules the rival out).
+    ``rival`` is ``None`` when the time answers favour the winning event itself.
+    """
+
+    winner: Segment | None
+    rival: Segment | None
+    terms: tuple[tuple[str, float], ...]
+    margin: float
+
+    @property
+    def agree(self) -> bool:
+        """The time answers favour the event that won."""
+        return self.rival is None
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class Posterior:
     """The answer to one query, with what it rests on."""
 
@@ -89,13 +164,16 @@ class Posterior:
     fps: float
     candidates: tuple[Candidate, ...]
     target_p: Mapping[int, float]
-    event_logp: NDArray[np.float64]  # (n_frames,) log-probability of the event frame
+    event_logp: NDArray[np.float64]  # (n_frames,) log p(event frame | the answer)
     segment_p: tuple[tuple[Segment, float], ...]
     contributions: Mapping[str, NDArray[np.float64]]
     track_ids: tuple[int, ...]
     holders: Mapping[int, HolderBelief] = field(default_factory=dict)
     #: for a query with several readings, each reading's probability and its own posterior
     readings: tuple[tuple[float, Posterior], ...] = ()
+    event: EventPosterior | None = None  # the answer's event time (None: the query names none)
+    # the named terms of log p(s | answer), one value per segment of segment_p
+    segment_terms: tuple[tuple[str, NDArray[np.float64]], ...] = ()
 
     @property
     def box(self) -> tuple[float, float, float, float] | None:
@@ -107,15 +185,36 @@ class Posterior:
 
     @property
     def event_seconds(self) -> float | None:
-        if self.query.verb is None or not np.isfinite(self.event_logp).any():
+        """The time of the answer's most probable event, s (:attr:`EventPosterior.frame`); for
+        a posterior built without ``event``, the mode of ``event_logp``."""
+        if self.query.verb is None:
+            return None
+        if self.event is not None:
+            return self.event.seconds
+        if not np.isfinite(self.event_logp).any():
             return None
         return float(np.argmax(self.event_logp)) / self.fps
 
+    @property
+    def event_interval(self) -> tuple[float, float] | None:
+        """The credible interval of the answer's event time, s (90% of ``event_logp`` for a
+        posterior built without ``event``)."""
+        if self.query.verb is None:
+            return None
+        if self.event is not None:
+            return self.event.interval_seconds
+        if not np.isfinite(self.event_logp).any():
+            return None
+        a, b = credible_interval(self.event_logp, PosteriorParams().credible)
+        return a / self.fps, b / self.fps
+
     def to_dict(self) -> dict[str, object]:
-        """The ``g2tr ground --json`` object of CONTRACT.md §4."""
+        """The ``g2tr ground --json`` object of CONTRACT.md §4 (with ``event_interval``)."""
+        iv = self.event_interval
         return {"frame": self.frame, "box": None if self.box is None else list(self.box),
                 "p": self.p, "candidates": [c.to_dict() for c in self.candidates],
-                "event_seconds": self.event_seconds}
+                "event_seconds": self.event_seconds,
+                "event_interval": None if iv is None else list(iv)}
 
 
 def _words_match(tv: TrackView, words: str, p: PosteriorParams | None = None) -> float:
@@ -330,7 +429,12 @@ def _segment_log_prior(segs: Sequence[Segment], query: Query, tracks: Mapping[in
                        table: VerbTable | None = None) -> NDArray[np.float64]:
     """``log p(s)`` (unnormalised) for each segment: the sum of
     :func:`segment_log_prior_terms`, left to right."""
-    terms = segment_log_prior_terms(segs, query, tracks, id_logp, time_ll, fps, p, sub, table)
+    return _sum_terms(segment_log_prior_terms(segs, query, tracks, id_logp, time_ll, fps, p,
+                                              sub, table))
+
+
+def _sum_terms(terms: Sequence[tuple[str, NDArray[np.float64]]]) -> NDArray[np.float64]:
+    """The terms summed left to right (the order fixes the floating-point result)."""
     lp = terms[0][1]
     for _, v in terms[1:]:
         lp = lp + v
@@ -382,9 +486,11 @@ def _sub_event(query: Query, segs: Sequence[Segment], ids: Sequence[int],
 def _event_joint(query: Query, segs: Sequence[Segment], seg_lp: NDArray[np.float64],
                  ids: Sequence[int], id_ll: NDArray[np.float64], unseen_ll: float,
                  none_lp: float, p: PosteriorParams, table: VerbTable | None
-                 ) -> tuple[NDArray[np.float64], float, NDArray[np.float64], float]:
+                 ) -> tuple[NDArray[np.float64], float, NDArray[np.float64], float,
+                            NDArray[np.float64]]:
     """The joint ``log p(j, s)`` normalised and marginalised: ``(log p(j) per track, log p(unseen),
-    p(s) per segment, p(none of the segments))``.
+    p(s) per segment, p(none of the segments), p(s, j))``, the last of shape
+    ``(len(segs) + 1, len(ids) + 1)`` (last row: none of the segments; last column: unseen).
 
     ``log p(j, s) = log p(s) + log p(j | s) + identity(j) + log(1 - p_unseen)`` for a segment;
     "none of the segments" spreads ``none_lp`` evenly over the tracks, and the unseen object
@@ -411,34 +517,192 @@ def _event_joint(query: Query, segs: Sequence[Segment], seg_lp: NDArray[np.float
     target_lp = np.full(n + 1, -np.inf)
     seg_mass = np.zeros(len(segs))
     none_mass = 0.0
+    st = np.zeros((len(segs) + 1, n + 1))
     for (si, ti, _), v in zip(joint, jl, strict=True):
         target_lp[ti] = np.logaddexp(target_lp[ti], v)
+        st[si, ti] += math.exp(v)  # si = -1: the last row
         if si >= 0:
             seg_mass[si] += math.exp(v)
         else:
             none_mass += math.exp(v)
-    return target_lp[:-1], float(target_lp[-1]), seg_mass, none_mass
+    return target_lp[:-1], float(target_lp[-1]), seg_mass, none_mass, st
 
 
-def _event_frame_logp(seg_post: Sequence[tuple[Segment, float]], none_mass: float,
-                      flat_time: NDArray[np.float64], n_frames: int,
-                      pad: int) -> NDArray[np.float64]:
-    """``log p(event frame)``: each segment spreads its mass over its padded span, "none" over
-    every frame, times the time answers' likelihood."""
-    lik = np.full(n_frames, none_mass / n_frames)
-    for s, m in seg_post:
-        a, b = max(s.start - pad, 0), min(s.end + pad, n_frames - 1)
-        if b >= a and m > 0:
-            lik[a:b + 1] += m / (b - a + 1)
+def credible_interval(logp: NDArray[np.float64], level: float) -> tuple[int, int]:
+    """The shortest interval of frames ``(f0, f1)`` (inclusive) holding at least ``level`` of the
+    mass of ``logp`` (the earliest such when several are as short); ``(0, n - 1)`` when ``logp``
+    holds no mass."""
+    n = len(logp)
+    if n == 0 or not np.isfinite(logp).any():
+        return 0, max(n - 1, 0)
+    c = np.concatenate([[0.0], np.cumsum(np.exp(normalise(logp)))])
+    need = level * c[-1] - 1e-12
+    # for each start a, the first end b with c[b + 1] - c[a] >= need
+    b = np.searchsorted(c, c[:-1] + need, side="left") - 1
+    ok = b < n
+    if not ok.any():
+        return 0, n - 1
+    a = np.flatnonzero(ok)
+    width = b[a] - a
+    i = int(a[np.argmin(width)])
+    return i, int(max(b[i], i))
+
+
+def _uniform(n_frames: int, s: Segment) -> tuple[int, int]:
+    """The frames ``(a, b)`` a segment spans, clipped to the video."""
+    a, b = max(int(s.start), 0), min(int(s.end), n_frames - 1)
+    return a, max(a, b)
+
+
+def hidden_stretches(tv: TrackView, gap: int) -> tuple[tuple[int, int], ...]:
+    """Frames ``(a, b)`` (inclusive) strictly between two sightings of ``tv`` more than ``gap``
+    frames apart: the object was inside or under something, or out of view."""
+    f = np.asarray(tv.seen_frames, dtype=np.int64)
+    if len(f) < 2:
+        return ()
+    i = np.flatnonzero(np.diff(f) > gap)
+    return tuple((int(f[k]) + 1, int(f[k + 1]) - 1) for k in i)
+
+
+def _segment_frames(n_frames: int, s: Segment,
+                    hidden: Sequence[tuple[int, int]] = ()) -> tuple[int, NDArray[np.float64]]:
+    """``(a, w)``: ``p(t | s)`` on frames ``a .. a + len(w) - 1``, uniform over the segment's
+    span except, for a move, the stretches its track was hidden (a move is seen; a cup that
+    went into a box and came out again moved twice, not while inside)."""
+    a, b = _uniform(n_frames, s)
+    w = np.ones(b - a + 1)
+    if s.kind == "move":
+        for h0, h1 in hidden:
+            lo, hi = max(h0, a), min(h1, b)
+            if lo <= hi:
+                w[lo - a:hi - a + 1] = 0.0
+        if w.sum() == 0:
+            w[:] = 1.0
+    return a, w / w.sum()
+
+
+def _overlap_share(a: tuple[int, int], b: tuple[int, int]) -> float:
+    """Frames two spans share, over the frames of the shorter one."""
+    inter = min(a[1], b[1]) - max(a[0], b[0]) + 1
+    return max(inter, 0) / min(a[1] - a[0] + 1, b[1] - b[0] + 1)
+
+
+def _one_event(n_frames: int, a: Segment, b: Segment, overlap: float, handover: int) -> bool:
+    """Two segments are one event when their spans share ``overlap`` of the shorter one (the
+    parts of one interaction), or when they are on two tracks and one begins within
+    ``handover`` frames of where the other ends (fragments of one object: a rubbed cloth lost by
+    the tracker and found again as a new track)."""
+    sa, sb = _uniform(n_frames, a), _uniform(n_frames, b)
+    if _overlap_share(sa, sb) >= overlap:
+        return True
+    return a.track != b.track and (abs(sb[0] - sa[1]) <= handover
+                                   or abs(sa[0] - sb[1]) <= handover)
+
+
+def event_posterior(segs: Sequence[Segment], seg_mass: NDArray[np.float64], none_mass: float,
+                    flat_time: NDArray[np.float64], fps: float, level: float = 0.9,
+                    same_event_overlap: float = 0.5, none_window: int = 5,
+                    handover: int = 5,
+                    hidden: Mapping[int, Sequence[tuple[int, int]]] | None = None
+                    ) -> EventPosterior:
+    """The event time given the answer (see :class:`EventPosterior`).
+
+    Parameters
+    ----------
+    segs : the candidate events.
+    seg_mass : (len(segs),) ``p(s, answer)`` (any scale: normalised with ``none_mass``).
+    none_mass : ``p(none of the segments, answer)``.
+    flat_time : (n_frames,) the time answers' log-likelihood (zeros when there are none).
+    fps : frames a second.
+    level : mass of the credible interval.
+    same_event_overlap : share of the shorter span two segments must overlap to be one event.
+    none_window : frames either side of the time answers' mode that "none of the segments"
+        counts as its event when it competes with the segments' events.
+    hidden : track -> its :func:`hidden_stretches`, left out of its moves' frames.
+    handover : frames between the end of one track's segment and the start of another's that
+        make them fragments of one event.
+    """
+    n_frames = len(flat_time)
+    z = float(np.sum(seg_mass)) + none_mass
+    if z <= 0:
+        seg_mass, none_mass, z = np.zeros(len(segs)), 1.0, 1.0
+    m = np.asarray(seg_mass, dtype=np.float64) / z
+    p_none = none_mass / z
+    p_time = np.exp(normalise(flat_time))
+    dens = p_none * p_time
+    hidden = hidden or {}
+    frames = [_segment_frames(n_frames, s, hidden.get(s.track, ())) for s in segs]
+    for (a, fw), w in zip(frames, m, strict=True):
+        if w > 0:
+            dens[a:a + len(fw)] += w * fw
     with np.errstate(divide="ignore"):
-        return normalise(np.log(lik) + flat_time)
+        logp = normalise(np.log(dens))
+    # events: each segment, most mass first, joins the first event whose leading segment it
+    # is one event with (:func:`_one_event`), else leads a new one
+    groups: list[list[int]] = []
+    for i in sorted((i for i in range(len(segs)) if m[i] > 0), key=lambda i: -m[i]):
+        for g in groups:
+            if _one_event(n_frames, segs[g[0]], segs[i], same_event_overlap, handover):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    masses = [float(sum(m[i] for i in g)) for g in groups]
+    best = int(np.argmax(masses)) if masses else -1
+    # "none of the segments" holds the event near the time answers' mode with the mass of its
+    # time distribution within none_window frames of it
+    mode = int(np.argmax(flat_time)) if np.ptp(flat_time) > 0 else n_frames // 2
+    near = p_time[max(mode - none_window, 0):mode + none_window + 1].sum()
+    event: tuple[Segment, ...] = ()
+    if best < 0 or masses[best] < p_none * near:
+        frame, event_p = mode, float(p_none * near)
+    else:
+        d = np.zeros(n_frames)
+        for i in groups[best]:
+            a, fw = frames[i]
+            d[a:a + len(fw)] += m[i] * fw
+        cd = np.cumsum(d)
+        frame = int(np.searchsorted(cd, 0.5 * cd[-1] - 1e-12))  # the first frame holding half
+        event, event_p = tuple(segs[i] for i in groups[best]), masses[best]
+    ranked = sorted(((s, float(w)) for s, w in zip(segs, m, strict=True) if w > 0),
+                    key=lambda sw: -sw[1])
+    return EventPosterior(logp=logp, fps=fps, frame=frame,
+                          interval=credible_interval(logp, level), level=level,
+                          segments=tuple(ranked), p_none=float(p_none), event=event,
+                          event_p=float(event_p))
+
+
+def event_fusion(post: Posterior) -> FusionAccount | None:
+    """How the evidence on the answer's event weighed: the most probable event's first segment
+    against the segment the time answers favour most (the largest ``time answers`` term), term by
+    term (see :class:`FusionAccount`); ``None`` without an event, segments or time answers."""
+    ev = post.event
+    if post.readings:
+        # a mixture's event is its likeliest reading's, whose segments the terms are aligned to
+        post = max(post.readings, key=lambda wp: wp[0])[1]
+    names = dict(post.segment_terms)
+    if ev is None or not ev.event or "time answers" not in names:
+        return None
+    segs = [s for s, _ in post.segment_p]
+    idx = {id(s): i for i, s in enumerate(segs)}
+    w = idx[id(ev.event[0])]
+    time = names["time answers"]
+    r = int(np.argmax(time))
+    in_event = {idx[id(s)] for s in ev.event}
+    terms = tuple((k, float(v[w] - v[r])) for k, v in post.segment_terms)
+    if r in in_event:
+        return FusionAccount(winner=segs[w], rival=None, terms=terms, margin=0.0)
+    return FusionAccount(winner=segs[w], rival=segs[r], terms=terms,
+                         margin=float(sum(v for _, v in terms)))
 
 
 def _candidates(target_p: Mapping[int, float], p_unseen_post: float, ids: Sequence[int],
                 by_id: Mapping[int, TrackView], holders: Mapping[int, HolderBelief], frame: int,
-                p: PosteriorParams, parts: Mapping[int, int] | None) -> tuple[Candidate, ...]:
+                p: PosteriorParams, parts: Mapping[int, int] | None
+                ) -> tuple[tuple[Candidate, ...], dict[int, float]]:
     """Target mass pushed to its carriers at the answer frame, summed over coinciding boxes,
-    most mass first."""
+    most mass first; and the mass each track (``UNSEEN`` for the unseen object) puts on the
+    first candidate."""
     groups: list[dict[str, object]] = []
     carriers: dict[int, dict[int | str, float]] = {}
     for k in ids:
@@ -460,10 +724,11 @@ def _candidates(target_p: Mapping[int, float], p_unseen_post: float, ids: Sequen
     if ids and p_unseen_post > 0:
         _add(groups, UNSEEN, GONE, None, p_unseen_post, p.same_box_iou)
     groups.sort(key=lambda g: -float(g["p"]))  # type: ignore[arg-type]
+    top: dict[int, float] = dict(groups[0]["by"]) if groups else {}  # type: ignore[call-overload]
     return tuple(Candidate(id="unseen" if g["top"] == UNSEEN else f"t{g['top']}",
                            p=min(float(g["p"]), 1.0),  # type: ignore[arg-type]
                            box=g["box"], carrier=None if g["carrier"] == GONE  # type: ignore[arg-type]
-                           else f"t{g['carrier']}") for g in groups)
+                           else f"t{g['carrier']}") for g in groups), top
 
 
 def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
@@ -493,26 +758,27 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     unseen_ll = _unseen_loglik(contributions)
     flat_time = time_ll if time_ll is not None else np.zeros(n_frames)
     seg_post: list[tuple[Segment, float]] = []
+    seg_terms: list[tuple[str, NDArray[np.float64]]] = []
     unseen_lp = -math.inf
+    joint_st = None
     if n == 0:
         target_lp = np.zeros(0)
-        event_lp = normalise(flat_time.copy())
     elif query.verb is None:
         lp_seen, lp_unseen = math.log1p(-p.p_unseen), math.log(p.p_unseen)
         both = normalise(np.append(id_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
         target_lp, unseen_lp = both[:-1], float(both[-1])
-        event_lp = np.full(n_frames, -np.inf)
     else:
         sub = _sub_event(query, segs, ids, by_id, fps, p, sub_time_ll, table)
-        seg_lp = _segment_log_prior(segs, query, by_id, id_logp, time_ll, fps, p, sub, table) \
-            if segs else np.zeros(0)
+        seg_terms = segment_log_prior_terms(segs, query, by_id, id_logp, time_ll, fps, p, sub,
+                                            table) if segs else []
+        seg_lp = _sum_terms(seg_terms) if segs else np.zeros(0)
         # "none of the segments": the target is any track, the event any frame
         none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
-        target_lp, unseen_lp, seg_mass, none_mass = _event_joint(
+        target_lp, unseen_lp, seg_mass, none_mass, joint_st = _event_joint(
             query, segs, seg_lp, ids, id_ll, unseen_ll, none_lp, p, table)
         seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]
-        event_lp = _event_frame_logp(seg_post, none_mass, flat_time, n_frames,
-                                     int(round(p.pad_s * fps)))
+        if segs:
+            seg_terms.append(("identity", _identity_term(segs, query, ids, id_ll, table)))
     target_p = {k: float(math.exp(v)) for k, v in zip(ids, target_lp, strict=True)}
     p_unseen_post = math.exp(unseen_lp) if n else 0.0
     lam = p.misspecification
@@ -521,10 +787,42 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         # the answer is any of the objects, which keeps `p` honest about that (calibration)
         target_p = {k: (1 - lam) * v + lam / n for k, v in target_p.items()}
         p_unseen_post *= 1 - lam
-    cands = _candidates(target_p, p_unseen_post, ids, by_id, holders, frame, p, parts)
+    cands, top = _candidates(target_p, p_unseen_post, ids, by_id, holders, frame, p, parts)
+    event = None
+    if joint_st is not None:
+        # p(s, answer) = sum_j p(s, j) p(answer box | j)
+        share = np.array([top.get(k, 0.0) / target_p[k] if target_p.get(k, 0.0) > 0 else 0.0
+                          for k in ids] + [top.get(UNSEEN, 0.0) / p_unseen_post
+                                           if p_unseen_post > 0 else 0.0])
+        mass = joint_st @ share
+        gap = int(round(p.hidden_gap_s * fps))
+        event = event_posterior(segs, mass[:-1], float(mass[-1]), flat_time, fps, p.credible,
+                                p.same_event_overlap, int(round(p.none_window_s * fps)),
+                                int(round(p.handover_s * fps)),
+                                {tv.id: hidden_stretches(tv, gap) for tv in tracks})
+        event_lp = event.logp
+    elif n == 0:
+        event_lp = normalise(flat_time.copy())
+    else:
+        event_lp = np.full(n_frames, -np.inf)
     return Posterior(query=query, frame=frame, fps=fps, candidates=cands, target_p=target_p,
                      event_logp=event_lp, segment_p=tuple(seg_post), contributions=contributions,
-                     track_ids=tuple(ids), holders=holders)
+                     track_ids=tuple(ids), holders=holders, event=event,
+                     segment_terms=tuple(seg_terms))
+
+
+def _identity_term(segs: Sequence[Segment], query: Query, ids: Sequence[int],
+                   id_ll: NDArray[np.float64], table: VerbTable | None) -> NDArray[np.float64]:
+    """``log sum_j p(j | s) exp(identity(j))`` per segment: how well the segment's role tracks
+    fit the identity evidence (the part of ``log p(s)`` the joint adds through the target)."""
+    index = {k: i for i, k in enumerate(ids)}
+    out = []
+    for s in segs:
+        v = [math.log(q) + id_ll[index[k]] for k, q in
+             role_distribution(s, query.verb, query.role, table=table).items()
+             if k in index and q > 0]
+        out.append(float(logsumexp(v)) if v else -math.inf)
+    return np.array(out)
 
 
 @dataclass(slots=True)
@@ -562,7 +860,8 @@ def mix_posteriors(query: Query, weighted: Sequence[tuple[float, Posterior]],
     boxes coincide are one answer, as within a reading), so an object that is the answer under
     both of two readings keeps its ``p`` and one that answers only the likelier loses the other's
     share. The event-frame distribution is the mixture of the readings'; the named evidence
-    (``contributions``) is the likeliest reading's.
+    (``contributions``) is the likeliest reading's, and so are the answer's most probable event
+    and its time (``event``; its credible interval is the mixture's).
     """
     if not weighted:
         raise ValueError("mix_posteriors: no readings")
@@ -593,11 +892,20 @@ def mix_posteriors(query: Query, weighted: Sequence[tuple[float, Posterior]],
                 seg.append((sgm, w * m))
             else:
                 seg[i] = (sgm, seg[i][1] + w * m)
+    event_lp = np.asarray(event_lp, dtype=np.float64)
+    event = None
+    if top.event is not None:
+        # the likeliest reading's event and time; the interval over the readings' mixture
+        te = top.event
+        event = EventPosterior(logp=event_lp, fps=te.fps, frame=te.frame,
+                               interval=credible_interval(event_lp, te.level), level=te.level,
+                               segments=te.segments, p_none=te.p_none, event=te.event,
+                               event_p=te.event_p)
     return Posterior(query=query, frame=top.frame, fps=top.fps, candidates=cands,
-                     target_p=target_p, event_logp=np.asarray(event_lp, dtype=np.float64),
+                     target_p=target_p, event_logp=event_lp,
                      segment_p=tuple(seg), contributions=top.contributions,
                      track_ids=top.track_ids, holders=top.holders,
-                     readings=tuple((w, post) for w, post in weighted))
+                     readings=tuple((w, post) for w, post in weighted), event=event)
 
 
 def _add(groups: list[dict[str, object]], k: int, c: int | str, box: tuple[float, ...] | None,

@@ -55,11 +55,19 @@ def test_one_move_segment():
     assert post.candidates[2].p == pytest.approx(0.0004, rel=1e-9)
     assert post.box == (90.0, 90.0, 110.0, 110.0) and post.p == pytest.approx(0.9898)
     assert post.segment_p[0][1] == pytest.approx(0.98, rel=1e-12)
-    # event frame: 0.02 / 100 on every frame, plus 0.98 / 30 on the padded span 30 .. 59
+    # event frame given the answer t0 (its box holds t0's mass alone): the segment 0.98 on its
+    # frames 40 .. 49, "none" 0.0098 on every frame (no time answers), over 0.9898
+    ev = post.event
+    assert ev is not None and post.event_logp is ev.logp
     p_frame = np.exp(post.event_logp)
-    assert p_frame[30:60].sum() == pytest.approx(0.986, rel=1e-12)
-    assert p_frame[0] == pytest.approx(0.0002, rel=1e-12)
-    assert post.event_seconds == 3.0
+    assert p_frame[40:50].sum() == pytest.approx((0.98 + 0.00098) / 0.9898, rel=1e-12)
+    assert p_frame[0] == pytest.approx(0.000098 / 0.9898, rel=1e-12)
+    assert ev.segments[0][1] == pytest.approx(0.98 / 0.9898, rel=1e-12)
+    assert ev.p_none == pytest.approx(0.0098 / 0.9898, rel=1e-12)
+    # the time: the median frame of the segment (the first holding half); 90%: the segment's ten frames hold 0.9911
+    assert ev.frame == 44 and post.event_seconds == 4.4
+    assert ev.interval == (40, 49) and post.event_interval == (4.0, 4.9)
+    assert post.to_dict()["event_interval"] == [4.0, 4.9]
 
 
 def test_time_answers_weigh_two_segments():

@@ -89,4 +89,4 @@ def test_posteriors_sum_to_at_most_one_and_hold_no_nan(name, instruction):
 def test_explain_names_the_evidence():
     b, _ = answer("visible_pick", "Give me the cup I moved")
     text = b.explain("Give me the cup I moved")
-    assert "choice of option 1" in text and "Event: most likely at 4.0 s" in text
+    assert "choice of option 1" in text and "Event: most likely at 4.2 s" in text
