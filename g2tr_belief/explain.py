@@ -3,9 +3,47 @@
 
 from __future__ import annotations
 
-from .posterior import Posterior
+import math
+
+from .interaction import Segment
+from .posterior import Posterior, event_fusion
 
 __all__ = ["format_explanation"]
+
+
+def _seg(s: Segment, fps: float) -> str:
+    return f"{s.kind} of t{s.track} at {s.start / fps:.1f}-{s.end / fps:.1f} s"
+
+
+def _event_lines(post: Posterior) -> list[str]:
+    """The answer's event: its time, credible interval and segments; and, when the time answers
+    favoured another segment, which evidence outweighed them and by how much (log-odds)."""
+    ev, iv = post.event, post.event_interval
+    if ev is None or post.event_seconds is None or iv is None:
+        return []
+    head = (f"Event: most likely at {post.event_seconds:.1f} s "
+            f"({100 * ev.level:.0f}% interval {iv[0]:.1f}-{iv[1]:.1f} s); ")
+    if not ev.event:
+        return [head + f"no segment of the tracks fits it (p={ev.event_p:.2f}): the time is "
+                       "the time answers'"]
+    lines = [head + ", ".join(_seg(s, ev.fps) for s in ev.event[:3])
+             + f" (p={ev.event_p:.2f})"]
+    acc = event_fusion(post)
+    if acc is None:
+        return lines
+    terms = sorted(acc.terms, key=lambda kv: -abs(kv[1]))
+    if acc.agree:
+        return lines + ["Event evidence: the time answers point at this event too"]
+    assert acc.rival is not None
+    time = dict(acc.terms).get("time answers", 0.0)
+    won = ", ".join(f"{n} {'+inf' if math.isinf(d) else f'{d:+.2f}'}" for n, d in terms
+                    if d > 0 and n != "time answers")
+    who = "the tracks win" if acc.margin > 0 else "the time answers win"
+    margin = "+inf" if math.isinf(acc.margin) else f"{acc.margin:+.2f}"
+    lines.append(f"Event evidence: the time answers favour {_seg(acc.rival, ev.fps)} "
+                 f"({time:+.2f}); against them {won or 'nothing'}; {who} by {margin} "
+                 "(log-odds)")
+    return lines
 
 
 def format_explanation(post: Posterior, top: int = 4) -> str:
@@ -28,11 +66,7 @@ def format_explanation(post: Posterior, top: int = 4) -> str:
                      f"p = {c.p:.2f} (frame {post.frame})")
     else:
         lines.append("Answer: no object was ever tracked; no box.")
-    if post.event_seconds is not None:
-        best = sorted(post.segment_p, key=lambda sp: -sp[1])[:2]
-        ev = "; ".join(f"{s.kind} of t{s.track} at {s.start / post.fps:.1f}-"
-                       f"{s.end / post.fps:.1f} s (p={m:.2f})" for s, m in best)
-        lines.append(f"Event: most likely at {post.event_seconds:.1f} s; {ev}")
+    lines += _event_lines(post)
     if post.candidates and len(post.track_ids) > 1:
         ids = list(post.track_ids)
         tp = post.target_p
