@@ -15,11 +15,12 @@ Two sets of scenes:
 - the scene library (``scenes/library``, rendered once into a cache), the ``simulated`` source,
   the belief with its default cards and the video, as ``g2tr run SCENE --models simulated``.
 
-Figures are shares of answers, overall and among each method's right answers (IoU >= 0.7 with
-the answer box), with the number of answers. Only this evaluator reads the truth.
+Figures are shares of answers: over all scored answers, among each method's right answers
+(IoU >= 0.7 with the answer box), and, to compare on the same answers, among the belief's right
+answers. Only this evaluator reads the truth.
 
-``python -m experiments.event_time --pairs 155 --seeds 3 --library-seeds 2`` prints the JSON and
-writes ``experiments/results/event_time.md`` and ``event_time.json``.
+``python -m experiments.event_time --pairs 155 --seeds 3 --corpus-seeds 0,1 --library-seeds 2``
+prints the JSON and writes ``experiments/results/event_time.md`` and ``event_time.json``.
 """
 
 from __future__ import annotations
@@ -140,8 +141,8 @@ def corpus_rows(pairs: int, seeds: int, corpus_seed: int = 0) -> list[EventRow]:
                 query = parse_instruction(q.instruction)
                 post = Belief.from_log(log, cards=cards).posterior(query)
                 answers = {"belief": post.to_dict(), "g2tr": ground(log, query)}
-                rows += _rows_for("like-paper", str(ti), t, qi, s, answers,
-                                  cards.event_time.sigma_s)
+                rows += _rows_for(f"like-paper (corpus seed {corpus_seed})", str(ti), t, qi,
+                                  s, answers, cards.event_time.sigma_s)
     return rows
 
 
@@ -182,13 +183,17 @@ def _share(xs: Sequence[bool]) -> dict[str, Any]:
 def summarise(rows: Sequence[EventRow]) -> dict[str, Any]:
     """Per corpus and method: hits and coverage over all scored answers and over right ones."""
     out: dict[str, Any] = {}
+    belief_right = {(r.corpus, r.scene, r.query, r.seed) for r in rows
+                    if r.method == "belief" and r.right}
     for c in sorted({r.corpus for r in rows}):
         out[c] = {}
         for m in METHODS:
             rs = [r for r in rows if r.corpus == c and r.method == m]
             ok = [r for r in rs if r.right]
+            same = [r for r in rs if (r.corpus, r.scene, r.query, r.seed) in belief_right]
             widths = [r.interval[1] - r.interval[0] for r in rs if r.interval is not None]
             out[c][m] = {"hit_right": _share([r.hit for r in ok]),
+                         "hit_belief_right": _share([r.hit for r in same]),
                          "hit_all": _share([r.hit for r in rs]),
                          "coverage_all": _share([r.covered for r in rs]),
                          "coverage_right": _share([r.covered for r in ok]),
@@ -211,15 +216,16 @@ def _write(out: dict[str, Any], rows: Sequence[EventRow]) -> None:
              "events. Coverage: the 90% interval `event_interval` meets one (for G2TR, which "
              "keeps no posterior, the localizer's answer +- 1.645 sigma of its card). Shares in "
              "percent (answers). Queries: those naming an event verb whose answer took part in "
-             "an event; every seed's answer counts. The engine's parameters were not fitted on "
-             "these scenes except where DESIGN says so; the library scenes were looked at while "
-             "building the fusion (in-sample).", "",
-             "| corpus | method | right answers | hit (right) | hit (all) | 90% coverage (all) "
-             "| coverage (right) | median interval, s |", "|---|---|---|---|---|---|---|---|"]
+             "an event; every seed's answer counts. In-sample: the event-time rules were built "
+             "while looking at the misses on the like-paper corpus of corpus seed 0 and on the "
+             "library; a corpus of another corpus seed is out of sample.", "",
+             "| corpus | method | right answers | hit (its right answers) | hit (the belief's "
+             "right answers) | hit (all) | 90% coverage (all) | coverage (right) | median "
+             "interval, s |", "|---|---|---|---|---|---|---|---|---|"]
     for c, ms in out["results"].items():
         for m, r in ms.items():
             lines.append(f"| {c} | {m} | {_fmt(r['right'])} | {_fmt(r['hit_right'])} | "
-                         f"{_fmt(r['hit_all'])} | {_fmt(r['coverage_all'])} | "
+                         f"{_fmt(r['hit_belief_right'])} | {_fmt(r['hit_all'])} | {_fmt(r['coverage_all'])} | "
                          f"{_fmt(r['coverage_right'])} | {r['interval_s_median']} |")
     misses = [r for r in rows if r.method == "belief" and r.right and not r.hit]
     lines += ["", "## Right answers of the belief with the event time outside the truth", ""]
@@ -234,7 +240,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  description=__doc__.split("\n\n")[0])
     ap.add_argument("--pairs", type=int, default=155)
     ap.add_argument("--seeds", type=int, default=3, help="seeds of the like-paper corpus")
-    ap.add_argument("--corpus-seed", type=int, default=0)
+    ap.add_argument("--corpus-seeds", default="0",
+                    help="seeds of the corpus generator, comma-separated (one corpus each)")
     ap.add_argument("--library-seeds", type=int, default=2,
                     help="seeds of the library's simulated source (0 skips the library)")
     ap.add_argument("--scenes", default="", help="library scenes (comma-separated; all)")
@@ -242,7 +249,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--no-write", action="store_true")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
-    rows = corpus_rows(a.pairs, a.seeds, a.corpus_seed) if a.pairs > 0 else []
+    rows = [r for cs in a.corpus_seeds.split(",") if cs and a.pairs > 0
+            for r in corpus_rows(a.pairs, a.seeds, int(cs))]
     if a.library_seeds > 0:
         rows += library_rows(a.library_seeds, Path(a.cache),
                              [s for s in a.scenes.split(",") if s])
