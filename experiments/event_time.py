@@ -10,7 +10,7 @@ localizer's card (``1.645 sigma``), the interval a method that believed its loca
 
 Two sets of scenes:
 
-- the like-paper corpus (``models.calibrate.like_paper_truths``), simulated models with the
+- the like-paper corpus (``experiments.calibrate.like_paper_truths``), simulated models with the
   engine cards, the logs of Table 1 (``experiments.table1``);
 - the scene library (``scenes/library``, rendered once into a cache), the ``simulated`` source,
   the belief with its default cards and the video, as ``g2tr run SCENE --models simulated``.
@@ -122,7 +122,7 @@ def corpus_rows(pairs: int, seeds: int, corpus_seed: int = 0) -> list[EventRow]:
     from g2tr_belief import Belief
     from g2tr_belief.observations import ObservationLog
     from g2tr_belief.query import parse_instruction
-    from models.calibrate import like_paper_truths
+    from experiments.calibrate import like_paper_truths
     from models.engine_cards import engine_cards
     from models.oracle import video_info
     from models.simulated import SimulatedConfig, simulated_records
