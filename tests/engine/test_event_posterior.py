@@ -122,3 +122,24 @@ def test_the_answers_event_and_the_account_of_a_disagreement():
     # the margin is the segment posterior's log-odds
     (s0, m0), (s1, m1) = post.segment_p
     assert acc.margin == pytest.approx(math.log(m0 / m1), rel=1e-9)
+
+
+def test_a_mixture_of_readings_takes_the_likeliest_readings_event():
+    from g2tr_belief.posterior import mix_posteriors
+
+    tracks = [still(0, 100), still(1, 300)]
+    a = answer_query(Query("the thing I moved", verb="move"), tracks, [seg(0, 10, 19)], {}, None,
+                     {}, frame=N - 1, n_frames=N, fps=FPS)
+    b = answer_query(Query("the thing I moved", verb="move"), tracks, [seg(0, 60, 69)], {}, None,
+                     {}, frame=N - 1, n_frames=N, fps=FPS)
+    m = mix_posteriors(a.query, [(0.7, a), (0.3, b)])
+    assert m.event is not None and m.event.event == a.event.event
+    assert m.event_seconds == a.event_seconds == 1.4
+    # 0.7 x 0.99 on frames 10 .. 19 and 0.3 x 0.99 on 60 .. 69 (0.0297 a frame): 90% takes the
+    # first reading's frames, the "none" mass between, and seven frames of the second's
+    p = np.exp(m.event_logp)
+    assert p[10:20].sum() == pytest.approx(0.7 * a.event.segments[0][1] + 0.7 * a.event.p_none
+                                           * 0.1 + 0.3 * b.event.p_none * 0.1, rel=1e-9)
+    assert m.event_interval == (1.0, 6.6)
+    acc = event_fusion(m)
+    assert acc is None  # no time answers: nothing to weigh against
