@@ -23,8 +23,10 @@ def test_adaptive_method_json_and_explain(capsys):
 
 
 def test_belief_json_has_no_new_keys(capsys):
-    """A query that needs none of the adaptive keys prints the same keys as before."""
+    """A query that needs none of the adaptive keys prints the same keys as before (with the
+    event time's credible interval, issue 16)."""
     main(["ground", str(DATA / "visible_pick.jsonl"), "--instruction", "Give me the cup I moved",
           "--json"])
     d = json.loads(capsys.readouterr()[0])
-    assert set(d) == {"frame", "box", "p", "candidates", "event_seconds", "dropped_records"}
+    assert set(d) == {"frame", "box", "p", "candidates", "event_seconds", "event_interval",
+                      "dropped_records"}
