@@ -20,17 +20,19 @@ Figures are shares of answers: over all scored answers, among each method's righ
 answers. Only this evaluator reads the truth.
 
 ``python -m experiments.event_time --pairs 155 --seeds 3 --corpus-seeds 0,1 --library-seeds 2``
-prints the JSON and writes ``experiments/results/event_time.md`` and ``event_time.json``.
+prints the JSON and writes ``experiments/results/event_time.md``, ``event_time.json`` (the
+figures) and ``event_time_rows.csv`` (one row per method and answer).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -118,11 +120,11 @@ def _rows_for(corpus: str, scene: str, truth: Any, qi: int, seed: int,
 
 def corpus_rows(pairs: int, seeds: int, corpus_seed: int = 0) -> list[EventRow]:
     """The like-paper corpus with the logs of Table 1 (same generator seeds per job)."""
+    from experiments.calibrate import like_paper_truths
     from experiments.methods.g2tr import ground
     from g2tr_belief import Belief
     from g2tr_belief.observations import ObservationLog
     from g2tr_belief.query import parse_instruction
-    from experiments.calibrate import like_paper_truths
     from models.engine_cards import engine_cards
     from models.oracle import video_info
     from models.simulated import SimulatedConfig, simulated_records
@@ -210,6 +212,15 @@ def _fmt(d: dict[str, Any]) -> str:
 def _write(out: dict[str, Any], rows: Sequence[EventRow]) -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "event_time.json").write_text(json.dumps(out, indent=2) + "\n")
+    with (RESULTS / "event_time_rows.csv").open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["corpus", "scene", "query", "seed", "method", "right", "event_seconds",
+                    "interval_s0", "interval_s1", "hit", "covered", "truth_intervals"])
+        for r in rows:
+            iv = r.interval or (None, None)
+            w.writerow([r.corpus, r.scene, r.query, r.seed, r.method, int(r.right),
+                        r.event_seconds, iv[0], iv[1], int(r.hit), int(r.covered),
+                        ";".join(f"{a:.2f}-{b:.2f}" for a, b in r.truth)])
     lines = ["# Event time of the answer: belief vs G2TR", "",
              f"Command: `{out['command']}` ({out['wall_s']} s wall).", "",
              "Hit: `event_seconds` inside the true interval (+-0.5 s) of one of the answer's "
@@ -256,11 +267,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                              [s for s in a.scenes.split(",") if s])
     args = argv if argv is not None else sys.argv[1:]
     out = {"results": summarise(rows), "wall_s": round(time.perf_counter() - t0, 1),
-           "command": "python -m experiments.event_time " + " ".join(args),
-           "rows": [asdict(r) for r in rows]}
+           "command": "python -m experiments.event_time " + " ".join(args)}
     if not a.no_write:
         _write(out, rows)
-    print(json.dumps({k: v for k, v in out.items() if k != "rows"}, indent=1))
+    print(json.dumps(out, indent=1))
     return 0
 
 
