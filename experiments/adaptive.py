@@ -10,7 +10,7 @@ of answers with IoU >= 0.7 (pixel-inclusive), percent; model seconds are the lat
 calls each method used, mean per query. The sweep runs the loop at several budgets; the point
 "at g2tr's budget" uses G2TR's measured model seconds per query as the budget.
 
-``python -m experiments.adaptive --pairs 155 --seeds 1`` writes
+``python -m experiments.adaptive --pairs 155 --seeds 3`` (about 15 min on 2 shared cores) writes
 ``experiments/results/adaptive.json``, ``adaptive.md`` and ``adaptive.png`` (accuracy against
 model seconds per query).
 """
