@@ -1,8 +1,8 @@
 """The belief asking for model calls on demand, against G2TR and the full belief.
 
 On the like-paper corpus of :mod:`experiments.table1` (same scenes, queries and seeds), ``g2tr``
-and ``belief`` answer from the simulated pipeline's log (``table1._run_job``: the same numbers as
-Table 1), and ``belief-adaptive`` runs the query loop of :mod:`g2tr_belief.active` with the
+and ``belief`` (Table 1's ``belief+dense``: G2TR's calls and the detector stream) answer from
+the simulated pipeline's log (``table1.scene_rows``: the same rows as Table 1), and ``belief-adaptive`` runs the query loop of :mod:`g2tr_belief.active` with the
 simulated models answering on demand (:class:`models.ondemand.SimulatedAsker`, its own seeded
 generator per query): the detector stream first, then the question of largest expected gain per
 second until the MAP ``p`` reaches the threshold or the budget is spent. Accuracy is the share
@@ -59,11 +59,15 @@ def adaptive_job(truth: Any, ti: int, qi: int, s: int, threshold: float,
             "kinds": [type(c.question).__name__ for c in res.calls]}
 
 
-def _table_job(args: tuple[Any, int, int, int]) -> dict[str, Any]:
-    from experiments.table1 import _run_job
+def _table_job(args: tuple[Any, int, int]) -> list[dict[str, Any]]:
+    """Table 1's rows of one scene for ``g2tr`` and ``belief+dense`` (the belief over G2TR's
+    calls and the detector stream), ``seeds`` runs a query (``table1.scene_rows``)."""
+    from experiments.table1 import scene_rows
+    from models.engine_cards import engine_cards
 
-    truth, ti, qi, s = args
-    return _run_job(truth, ti, qi, s, "rules")
+    truth, ti, seeds = args
+    return scene_rows(truth, ti, seeds, 0, ("g2tr", "belief+dense"),
+                      {"belief+dense": engine_cards()})
 
 
 def _adaptive_star(args: tuple[Any, int, int, int, float, float]) -> dict[str, Any]:
@@ -85,14 +89,17 @@ def run_adaptive(pairs: int = 155, seeds: int = 3, corpus_seed: int = 0, workers
     jobs = [(truths[ti], ti, qi, s) for ti, t in enumerate(truths)
             for qi in range(len(t.queries)) for s in range(seeds)]
     with ProcessPoolExecutor(max_workers=workers) as ex:
-        base = list(ex.map(_table_job, jobs, chunksize=8))
+        base = [r for rows in ex.map(_table_job, [(t, ti, seeds) for ti, t in enumerate(truths)])
+                for r in rows]
         out: dict[str, Any] = {"methods": {}}
         sd = list(range(seeds))
-        for m in ("g2tr", "belief"):
-            rows = [{"seed": r["seed"], "right": r[m]["right"]} for r in base]
+        for m, name in (("g2tr", "g2tr"), ("belief+dense", "belief")):
+            rows = [{"seed": r["seed"], "right": bool(r["right"])} for r in base
+                    if r["method"] == m]
             acc, acc_sd = _acc(rows, sd)
-            out["methods"][m] = {"overall": acc, "overall_sd": acc_sd, "model_s_per_query":
-                                 round(float(np.mean([r["model_s"][m] for r in base])), 2)}
+            out["methods"][name] = {"overall": acc, "overall_sd": acc_sd, "model_s_per_query":
+                                    round(float(np.mean([r["model_s"] for r in base
+                                                         if r["method"] == m])), 2)}
         g2tr_s = out["methods"]["g2tr"]["model_s_per_query"]
         sweep = []
         for th, bud in SWEEP:
