@@ -145,8 +145,8 @@ def _write(out: dict[str, Any]) -> None:
              f"Command: `{out['command']}` ({out['n_answers']} answers a method, "
              f"{out['wall_s']} s wall). Accuracy in percent (IoU >= 0.7), mean over "
              f"{out['seeds']} seeds (+- sd across seeds); model s: simulated latency of the calls "
-             "each method used, mean per query. `g2tr` and `belief` read the simulated "
-             "pipeline's log (as Table 1); `belief-adaptive` asks the simulated models on demand.",
+             "each method used, mean per query. `g2tr` and `belief` (Table 1's `belief+dense`) "
+             "read the simulated pipeline's log (as Table 1); `belief-adaptive` asks the simulated models on demand.",
              "", "| method | overall | model s / query |", "|---|---|---|"]
     for k in ("g2tr", "belief", "belief-adaptive"):
         lines.append(f"| {k} | {m[k]['overall']:.1f} +- {m[k]['overall_sd']:.1f} | "
