@@ -41,28 +41,38 @@ class TrackView:
     class_logp: Mapping[str, float] = field(default_factory=dict)
     colors: Mapping[str, float] = field(default_factory=dict)
     origin: int | None = None  # the tracker track this piece was split from (a jump), if any
+    # The seen frames and boxes, taken once: the reasoning asks for them at every frame it
+    # looks at, and a view never changes (its arrays are not to be written).
+    _seen_frames: NDArray[np.int64] = field(init=False, repr=False, compare=False)
+    _seen_boxes: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        sf, sb = self.frames[self.seen], self.boxes[self.seen]
+        sf.flags.writeable = sb.flags.writeable = False
+        object.__setattr__(self, "_seen_frames", sf)
+        object.__setattr__(self, "_seen_boxes", sb)
 
     @property
     def seen_frames(self) -> NDArray[np.int64]:
-        return self.frames[self.seen]
+        return self._seen_frames
 
     @property
     def seen_boxes(self) -> NDArray[np.float64]:
-        return self.boxes[self.seen]
+        return self._seen_boxes
 
     @property
     def first_seen(self) -> int:
-        s = self.seen_frames
+        s = self._seen_frames
         return int(s[0]) if len(s) else int(self.frames[0])
 
     @property
     def last_seen(self) -> int:
-        s = self.seen_frames
+        s = self._seen_frames
         return int(s[-1]) if len(s) else int(self.frames[0])
 
     @property
     def n_seen(self) -> int:
-        return int(self.seen.sum())
+        return len(self._seen_frames)
 
     def box_at(self, frame: int, *, seen_only: bool = True) -> NDArray[np.float64] | None:
         """The box at ``frame``: the last (seen) estimate at or before it, ``None`` before the

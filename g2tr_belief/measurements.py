@@ -163,6 +163,11 @@ class MeasurementBuilder:
 
     def _build(self, frame: int, recs: list[Detections | _RunBox],
                has_dense_source: bool) -> FrameMeasurements:
+        fast = self._build_one(frame, recs[0]) if len(recs) == 1 else None
+        return fast if fast is not None else self._build_general(frame, recs, has_dense_source)
+
+    def _build_general(self, frame: int, recs: list[Detections | _RunBox],
+                       has_dense_source: bool) -> FrameMeasurements:
         boxes: list[NDArray[np.float64]] = []
         scores: list[float] = []
         labels: list[str] = []
@@ -232,6 +237,38 @@ class MeasurementBuilder:
             colors=tuple(colors), appearance=self._appearance(frame, B, apps) if steps else None,
             run_ids=np.array(runs, dtype=np.int64), dense=dense, steps=steps,
             hands=tuple(hands), hand_detector=hand_detector)
+
+    def _build_one(self, frame: int, det: Detections | _RunBox) -> FrameMeasurements | None:
+        """:meth:`_build` of a frame whose one record is a whole-image detection without extras
+        (colours, vectors, ids) and whose labels name one class and colour: the same
+        measurements from array operations (the canonical order by box, then score, is a
+        lexsort). ``None`` for any other frame (the general path builds it)."""
+        if isinstance(det, _RunBox) or det.phrase is not None or any(
+                k in det.extra for k in ("colors", "appearance", "ids")):
+            return None
+        words = {split_label(lab) for lab in set(det.labels)}
+        if len(words) > 1:
+            return None
+        B, sc = det.boxes, det.scores
+        if not (np.isfinite(B).all() and np.isfinite(sc).all()):
+            return None
+        hand_detector = "hand" in det.source.lower()
+        n = len(B)
+        if words and next(iter(words))[0] in HAND_LABELS:
+            hands = tuple([float(x) for x in b] for b in B)
+            B, sc, n, cls_word, col = np.zeros((0, 4)), np.zeros(0), 0, "", None
+        else:
+            hands = ()
+            cls_word, col = next(iter(words)) if words else ("", None)
+            if n > 1:
+                order = np.lexsort((-sc, B[:, 3], B[:, 2], B[:, 1], B[:, 0]))
+                B, sc = B[order], sc[order]
+            else:
+                B, sc = np.array(B, dtype=np.float64).reshape(-1, 4), np.array(sc, dtype=np.float64)
+        return FrameMeasurements(
+            frame=frame, boxes=B, scores=sc, labels=(cls_word,) * n, colors=(col,) * n,
+            appearance=self._appearance(frame, B, [None] * n), run_ids=np.full(n, -1, dtype=np.int64),
+            dense=True, steps=True, hands=hands, hand_detector=hand_detector)
 
     def _appearance(self, frame: int, B: NDArray[np.float64],
                     apps: list[list[float] | None]) -> NDArray[np.float64] | None:

@@ -29,7 +29,7 @@ from scipy.special import logsumexp
 from ..geometry import box_iou, box_iou_inclusive, iou_matrix  # re-exported: the old home
 
 __all__ = ["box_iou", "box_iou_inclusive", "iou_matrix", "mahalanobis_sq", "class_logp",
-           "label_nll", "cosine_distance", "associate"]
+           "label_nll", "cosine_distance", "associate", "logsumexp_rows"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -66,8 +66,26 @@ def class_logp(counts: FloatArray, beta: float) -> FloatArray:
     ``log p(class = l) = beta * counts_l - logsumexp``, ``beta = log(a k / (1 - a))``.
     """
     logp = counts * beta
-    logp -= logsumexp(logp, axis=1, keepdims=True)
+    logp -= logsumexp_rows(logp)
     return logp
+
+
+def logsumexp_rows(a: FloatArray) -> FloatArray:
+    """``scipy.special.logsumexp(a, axis=1, keepdims=True)`` for a finite (N, L) array, bit for
+    bit (the same steps: the maxima taken out of the sum, ``log1p`` of the rest over their
+    count), without its array-API dispatch, which costs more than the sum at tracker sizes.
+    Falls back to scipy for an empty or non-finite input."""
+    if a.size == 0 or not np.isfinite(a).all():
+        return logsumexp(a, axis=1, keepdims=True)  # type: ignore[no-any-return]
+    a_max = a.max(axis=1, keepdims=True)
+    top = a == a_max
+    m = top.sum(axis=1, keepdims=True, dtype=np.float64)
+    e = a - a_max
+    e[top] = -np.inf
+    np.exp(e, out=e)
+    s = e.sum(axis=1, keepdims=True)
+    s /= m
+    return np.log1p(s) + np.log(m) + a_max  # type: ignore[no-any-return]
 
 
 def label_nll(logp: FloatArray, labels: IntArray, accuracy: float, p_wrong: float) -> FloatArray:
