@@ -12,9 +12,14 @@ at IoU >= 0.5 (``experiments.mot_metrics``). Our own CLEAR count (:func:`mot_qua
 TrackEval's rules; the tests check the two agree, and without TrackEval installed the bench falls
 back to it (no HOTA or IDF1 then, and ``quality["by"]`` says so).
 
+The headline is the whole belief (records in, tracker, clean-up, evidence and a query at the
+last frame, :func:`_belief_figures`); the tracker alone and the peers run on the same stream in
+the same process.
+
 Usage::
 
-    python -m experiments.bench --objects 10 --frames 2000 --json
+    python -m experiments.bench --objects 10 --frames 2000 --peers bytetrack,norfair --json
+    g2tr bench --objects 100 --frames 1000 --repeats 1 --peers none
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ from numpy.typing import NDArray
 from experiments.mot_metrics import MetricsUnavailable, clear_counts, standard_metrics
 from g2tr_belief.tracking import MultiObjectTracker, TrackerParams, TrackStatus
 
-__all__ = ["Stream", "make_stream", "mot_quality", "quality", "run_bench", "main"]
+__all__ = ["Stream", "make_stream", "mot_quality", "quality", "run_bench", "peak_rss_mb", "main"]
 
 FloatArray = NDArray[np.float64]
 
@@ -239,33 +244,72 @@ def _peak_mb_ours(stream: Stream) -> float:
     return peak / 2**20
 
 
-def _belief_figures(stream: Stream, repeats: int) -> dict[str, Any]:
-    """The whole belief on the same stream: frames per second of ``Belief.advance`` (records in,
-    tracker, colour and hand bookkeeping) and the median time of one ``posterior`` query (track
-    views, stitching, arrivals, segments, containment, identity, answer), in ms."""
+def _belief_figures(stream: Stream, repeats: int, fps: float = 30.0,
+                    instruction: str = "give me the cup I moved last") -> dict[str, Any]:
+    """The whole belief on the same stream, as a live source: each frame's ``Detections`` record
+    observed and the belief advanced to that frame (records in, measurements, tracker, colour and
+    hand bookkeeping), then one query at the last frame (clean-up into track views, stitching,
+    arrivals, segments, containment, identity, evidence, the answer).
+
+    ``belief_fps`` is frames over the wall time of all of it, the query included;
+    ``belief_fps_cpu`` the same over the thread's CPU time, which a busy shared machine disturbs
+    far less. ``belief_p50_ms``/``belief_p99_ms`` are per-frame wall times of observe + advance;
+    ``query_ms`` (wall) and ``query_cpu_ms`` the final query. Medians over ``repeats`` runs.
+    """
     from g2tr_belief import Belief, Detections, VideoInfo
 
     n = len(stream.boxes)
-    video = VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)), n_frames=n)
+    video = VideoInfo(source="bench", fps=fps, size=(int(IMAGE_W), int(IMAGE_H)), n_frames=n)
     recs = [Detections(source="bench", frame=f, boxes=b, scores=sc, labels=("cup",) * len(b))
             for f, (b, sc) in enumerate(zip(stream.boxes, stream.scores, strict=True))]
-    fps, query = [], []
+    clock = time.perf_counter
+    runs: dict[str, list[float]] = {k: [] for k in
+                                    ("fps", "fps_cpu", "p50", "p99", "query", "query_cpu")}
+    answer = None
     for _ in range(repeats):
         b = Belief(video)
-        b.feed(recs)
-        t0 = time.perf_counter()
-        b.advance()
-        fps.append(n / (time.perf_counter() - t0))
-        t0 = time.perf_counter()
-        b.posterior("give me the cup I moved last")
-        query.append(1000.0 * (time.perf_counter() - t0))
-    return {"query_ms": round(statistics.median(query), 2),
-            "belief_fps": round(statistics.median(fps), 1)}
+        times = np.empty(n)
+        cpu0 = time.thread_time()
+        for f, rec in enumerate(recs):
+            t0 = clock()
+            b.observe(rec)
+            b.advance(f)
+            times[f] = clock() - t0
+        t0, c0 = clock(), time.thread_time()
+        post = b.posterior(instruction)
+        q_wall, q_cpu = clock() - t0, time.thread_time() - c0
+        cpu = time.thread_time() - cpu0
+        runs["fps"].append(n / (float(times.sum()) + q_wall))
+        runs["fps_cpu"].append(n / cpu if cpu > 0 else float("inf"))
+        runs["p50"].append(float(np.percentile(times, 50)) * 1e3)
+        runs["p99"].append(float(np.percentile(times, 99)) * 1e3)
+        runs["query"].append(q_wall * 1e3)
+        runs["query_cpu"].append(q_cpu * 1e3)
+        answer = post
+    med = {k: statistics.median(v) for k, v in runs.items()}
+    assert answer is not None
+    return {"belief_fps": round(med["fps"], 1), "belief_fps_cpu": round(med["fps_cpu"], 1),
+            "belief_p50_ms": round(med["p50"], 4), "belief_p99_ms": round(med["p99"], 4),
+            "query_ms": round(med["query"], 2), "query_cpu_ms": round(med["query_cpu"], 2),
+            "belief_fps_runs": [round(x, 1) for x in runs["fps"]],
+            "answer": {"p": float(answer.p), "box": None if answer.box is None
+                       else [float(x) for x in answer.box]}}
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process so far, MB (``getrusage``; Linux reports KiB)."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 1024.0 if sys.platform != "darwin" else r / 2**20
+
+
+PEERS: dict[str, Runner] = {"bytetrack": _run_bytetrack, "norfair": _run_norfair}
 
 
 def run_bench(objects: int = 10, frames: int = 2000, seed: int = 0, repeats: int = 3,
-              peers: bool = True) -> dict[str, Any]:
-    """Time our tracker and the peers on one seeded stream.
+              peers: bool | Sequence[str] = True, fps: float = 30.0) -> dict[str, Any]:
+    """Time the whole belief, our tracker alone and the peers on one seeded stream.
 
     Parameters
     ----------
@@ -275,62 +319,107 @@ def run_bench(objects: int = 10, frames: int = 2000, seed: int = 0, repeats: int
         Seed of the stream's generator.
     repeats : int
         Timed runs per tracker; the figures are their medians.
-    peers : bool
-        Also run ``supervision.ByteTrack`` and ``norfair.Tracker``.
+    peers : bool or sequence of str
+        Peers to run on the same stream (names of :data:`PEERS`): True for all, False or ``()``
+        for none.
+    fps : float
+        Frame rate of the video the stream stands for (the belief's time constants read it).
 
     Returns
     -------
     dict
         ``{"objects", "frames", "fps", "p50_ms", "p99_ms", "query_ms", "peak_mb",
-        "peers": {"bytetrack": {"fps", ...}, "norfair": {"fps", ...}}}`` (CONTRACT.md §4) plus
-        ``quality`` (ours), per-peer ``quality``, ``seed`` and ``repeats``. ``peak_mb`` is the
-        peak traced Python allocation of one untimed run of our tracker (tracemalloc).
+        "peers": {"bytetrack": {"fps", ...}, "norfair": {"fps", ...}}}`` (CONTRACT.md §4): ``fps``,
+        ``p50_ms`` and ``p99_ms`` are the tracker's alone; the whole belief's are
+        ``belief_fps`` (the headline), ``belief_fps_cpu``, ``belief_p50_ms``, ``belief_p99_ms``
+        and ``query_ms`` (see :func:`_belief_figures`). ``peak_mb`` is the peak traced Python
+        allocation of one untimed run of our tracker (tracemalloc); ``peak_rss_mb`` the peak
+        resident memory of the process after the belief ran, before any peer (the stream and
+        its records included). Also ``quality`` (ours), per-peer ``quality``, ``seed``,
+        ``repeats`` and ``video_fps``.
     """
     if repeats < 1:
         raise ValueError(f"run_bench: field 'repeats': must be >= 1, got {repeats}")
+    names = list(PEERS) if peers is True else [] if peers is False else list(peers)
+    for nm in names:
+        if nm not in PEERS:
+            raise ValueError(f"run_bench: field 'peers': unknown peer {nm!r} (known: {', '.join(PEERS)})")
     stream = make_stream(objects, frames, np.random.default_rng(seed))
+    result: dict[str, Any] = {"objects": objects, "frames": frames, "video_fps": fps}
+    result.update(_belief_figures(stream, repeats, fps))
+    result["peak_rss_mb"] = round(peak_rss_mb(), 1)
     ours = _measure(_run_ours, stream, repeats)
-    result: dict[str, Any] = {
-        "objects": objects, "frames": frames, "fps": ours["fps"], "fps_cpu": ours["fps_cpu"],
-        "p50_ms": ours["p50_ms"],
-        "p99_ms": ours["p99_ms"], "query_ms": None, "peak_mb": _peak_mb_ours(stream),
+    result.update({
+        "fps": ours["fps"], "fps_cpu": ours["fps_cpu"], "p50_ms": ours["p50_ms"],
+        "p99_ms": ours["p99_ms"], "peak_mb": _peak_mb_ours(stream),
         "peers": {}, "quality": ours["quality"], "fps_runs": ours["fps_runs"],
         "seed": seed, "repeats": repeats,
-    }
-    result.update(_belief_figures(stream, repeats))
-    if peers:
-        result["peers"]["bytetrack"] = _measure(_run_bytetrack, stream, repeats)
-        result["peers"]["norfair"] = _measure(_run_norfair, stream, repeats)
+    })
+    for nm in names:
+        result["peers"][nm] = _measure(PEERS[nm], stream, repeats)
     return result
+
+
+def parse_peers(text: str) -> list[str]:
+    """``"bytetrack,norfair"`` -> the names; ``"none"`` -> none (ValueError naming an unknown one)."""
+    if text.strip().lower() == "none":
+        return []
+    names = [t.strip().lower() for t in text.split(",") if t.strip()]
+    for nm in names:
+        if nm not in PEERS:
+            raise ValueError(f"--peers: unknown peer {nm!r} (known: {', '.join(PEERS)}, or none)")
+    return names
+
+
+def format_text(r: dict[str, Any]) -> str:
+    """The bench's figures as a few readable lines, the whole belief first."""
+    lines = [f"whole belief {r['belief_fps']:9.0f} fps  {r['belief_fps_cpu']:6.0f} cpu-fps  "
+             f"p50 {r['belief_p50_ms']:.3f} ms  p99 {r['belief_p99_ms']:.3f} ms  "
+             f"query {r['query_ms']:.1f} ms  peak RSS {r['peak_rss_mb']:.0f} MB"]
+    rows = [("tracker", r)] + list(r["peers"].items())
+    for name, pr in rows:
+        q = pr["quality"]
+        std = "" if "hota" not in q else f"HOTA {q['hota']:.3f}  IDF1 {q['idf1']:.3f}  "
+        lines.append(f"{name:12s} {pr['fps']:9.0f} fps  {pr['fps_cpu']:6.0f} cpu-fps  "
+                     f"p50 {pr['p50_ms']:.3f} ms  p99 {pr['p99_ms']:.3f} ms  {std}MOTA {q['mota']:.3f}  "
+                     f"recall {q['recall']:.3f}  precision {q['precision']:.3f}  "
+                     f"idsw {q['id_switches']}")
+    lines.append(f"quality by {r['quality']['by']}")
+    lines.append(f"peak {r['peak_mb']:.2f} MB (tracker alone, tracemalloc)")
+    return "\n".join(lines)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.bench", description=__doc__.split("\n")[0])
-    ap.add_argument("--objects", type=int, default=10)
-    ap.add_argument("--frames", type=int, default=2000)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--no-peers", action="store_true")
-    ap.add_argument("--json", action="store_true")
+    add_arguments(ap)
     a = ap.parse_args(argv)
-    if a.objects < 0 or a.frames < 1 or a.repeats < 1:
-        print("bench: need --objects >= 0, --frames >= 1, --repeats >= 1", file=sys.stderr)
+    return run_cli(a)
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The bench's options (shared by ``g2tr bench`` and ``python -m experiments.bench``)."""
+    ap.add_argument("--objects", type=int, default=10, help="objects in the stream (default 10)")
+    ap.add_argument("--frames", type=int, default=2000, help="frames in the stream (default 2000)")
+    ap.add_argument("--fps", type=float, default=30.0, help="frame rate of the video it stands for")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs; figures are medians")
+    ap.add_argument("--peers", default="bytetrack,norfair",
+                    help="peers on the same stream: comma-separated (bytetrack, norfair) or none")
+    ap.add_argument("--no-peers", action="store_true", help="same as --peers none")
+    ap.add_argument("--json", action="store_true")
+
+
+def run_cli(a: argparse.Namespace) -> int:
+    if a.objects < 0 or a.frames < 1 or a.repeats < 1 or not a.fps > 0:
+        print("bench: need --objects >= 0, --frames >= 1, --repeats >= 1, --fps > 0", file=sys.stderr)
         return 2
-    r = run_bench(a.objects, a.frames, a.seed, a.repeats, peers=not a.no_peers)
-    if a.json:
-        print(json.dumps(r))
-    else:
-        rows = [("ours", r)] + list(r["peers"].items())
-        for name, pr in rows:
-            q = pr["quality"]
-            std = "" if "hota" not in q else \
-                f"HOTA {q['hota']:.3f}  IDF1 {q['idf1']:.3f}  "
-            print(f"{name:9s} {pr['fps']:9.0f} fps  {pr['fps_cpu']:6.0f} cpu-fps  "
-                  f"p50 {pr['p50_ms']:.3f} ms  p99 {pr['p99_ms']:.3f} ms  {std}MOTA {q['mota']:.3f}  "
-                  f"recall {q['recall']:.3f}  precision {q['precision']:.3f}  "
-                  f"idsw {q['id_switches']}")
-        print(f"quality by {r['quality']['by']}")
-        print(f"peak {r['peak_mb']:.2f} MB (ours, tracemalloc)")
+    try:
+        peers = [] if a.no_peers else parse_peers(a.peers)
+    except ValueError as e:
+        print(f"bench: {e}", file=sys.stderr)
+        return 2
+    r = run_bench(a.objects, a.frames, a.seed, a.repeats, peers=peers, fps=a.fps)
+    print(json.dumps(r) if a.json else format_text(r))
     return 0
 
 

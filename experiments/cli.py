@@ -271,11 +271,9 @@ def _sinks(a: argparse.Namespace, log: Any, query: Any, video_path: str | None,
 
 
 def _cmd_bench(a: argparse.Namespace) -> int:
-    from .bench import run_bench
+    from .bench import run_cli
 
-    out = run_bench(objects=a.objects, frames=a.frames, seed=a.seed)
-    print(json.dumps(out) if a.json else json.dumps(out, indent=2))
-    return 0
+    return run_cli(a)
 
 
 def _cmd_experiment(a: argparse.Namespace) -> int:
@@ -385,7 +383,12 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="engine speed on a synthetic stream")
     b.add_argument("--objects", type=_int_at_least(1), default=10)
     b.add_argument("--frames", type=_int_at_least(1), default=2000)
+    b.add_argument("--fps", type=float, default=30.0, help="frame rate of the video it stands for")
     b.add_argument("--seed", type=_int_at_least(0), default=0)
+    b.add_argument("--repeats", type=_int_at_least(1), default=3, help="timed runs (medians)")
+    b.add_argument("--peers", default="bytetrack,norfair",
+                   help="peers on the same stream: comma-separated (bytetrack, norfair) or none")
+    b.add_argument("--no-peers", action="store_true", help="same as --peers none")
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_cmd_bench)
 

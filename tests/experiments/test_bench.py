@@ -61,3 +61,31 @@ def test_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
     out = json.loads(capsys.readouterr().out)
     assert out["objects"] == 2 and out["peers"] == {}
     assert main(["--frames", "0", "--json"]) == 2
+
+
+def test_whole_belief_figures_and_peer_choice() -> None:
+    r = run_bench(objects=3, frames=120, seed=1, repeats=1, peers=["bytetrack"], fps=25.0)
+    assert set(r["peers"]) == {"bytetrack"} and r["video_fps"] == 25.0
+    for k in ("belief_fps", "belief_fps_cpu", "belief_p50_ms", "belief_p99_ms", "query_ms",
+              "query_cpu_ms", "peak_rss_mb"):
+        assert isinstance(r[k], float) and r[k] > 0, k
+    assert r["belief_p50_ms"] <= r["belief_p99_ms"]
+    # the answer of the whole belief is a probability (and a box when it names one)
+    assert 0.0 <= r["answer"]["p"] <= 1.0
+    assert r["answer"]["box"] is None or len(r["answer"]["box"]) == 4
+    with pytest.raises(ValueError, match="unknown peer 'sort'"):
+        run_bench(objects=1, frames=5, repeats=1, peers=["sort"])
+
+
+def test_cli_peers_and_text(capsys: pytest.CaptureFixture[str]) -> None:
+    from experiments.cli import main as g2tr
+
+    assert g2tr(["bench", "--objects", "2", "--frames", "30", "--repeats", "1", "--peers", "norfair",
+                 "--fps", "15", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["peers"]) == {"norfair"} and out["video_fps"] == 15.0
+    assert g2tr(["bench", "--objects", "2", "--frames", "30", "--repeats", "1", "--peers", "none"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("whole belief") and "tracker" in text and "bytetrack" not in text
+    assert main(["--frames", "10", "--peers", "sort"]) == 2
+    assert "unknown peer 'sort'" in capsys.readouterr().err
