@@ -92,15 +92,14 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
     # every box of every detector frame in one array, with the index of its frame in ``d``
     def flat(m: Mapping[int, NDArray[np.float64]] | None) -> tuple[NDArray[np.float64],
                                                                     NDArray[np.int64]]:
-        rows, idx = [], []
-        for i, f in enumerate(d):
-            b = None if m is None else m.get(int(f))
-            if b is not None and len(b):
-                rows.append(np.asarray(b, dtype=np.float64).reshape(-1, 4))
-                idx.append(np.full(len(rows[-1]), i))
-        if not rows:
+        if not m:
             return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
-        return np.concatenate(rows), np.concatenate(idx)
+        got = [(i, b) for i, b in enumerate(map(m.get, d.tolist())) if b is not None and len(b)]
+        if not got:
+            return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+        rows = [np.asarray(b, dtype=np.float64).reshape(-1, 4) for _, b in got]
+        idx = np.repeat(np.array([i for i, _ in got], dtype=np.int64), [len(r) for r in rows])
+        return np.concatenate(rows), idx
 
     det_b, det_i = flat(frame_boxes)
     hand_b, hand_i = flat(hands)

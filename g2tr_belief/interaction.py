@@ -105,23 +105,18 @@ def _moving_intervals(t: NDArray[np.int64], c: NDArray[np.float64], size: float,
     lo = np.clip(np.searchsorted(t, t - w, side="right") - 1, 0, len(t) - 1)
     hi = np.clip(np.searchsorted(t, t + w, side="left"), 0, len(t) - 1)
     disp = np.linalg.norm(c[hi] - c[lo], axis=1)
-    moving = disp > thr
     out: list[tuple[int, int]] = []
     gap = int(round(p.merge_gap_s * fps))
-    i = 0
-    while i < len(t):
-        if not moving[i]:
-            i += 1
-            continue
-        j = i
-        while j + 1 < len(t) and moving[j + 1]:
-            j += 1
+    # runs of moving samples, found by array operations (a Python walk over every sample was
+    # the query's cost on long videos)
+    moving = np.concatenate([[False], disp > thr, [False]])
+    edges = np.flatnonzero(moving[1:] != moving[:-1])
+    for i, j in zip(edges[0::2].tolist(), (edges[1::2] - 1).tolist(), strict=True):
         a, b = int(t[lo[i]]), int(t[hi[j]])
         if out and a - out[-1][1] <= gap:
             out[-1] = (out[-1][0], b)
         else:
             out.append((a, b))
-        i = j + 1
     return out
 
 
@@ -133,8 +128,9 @@ def _reversals(c: NDArray[np.float64], size: float, frac: float = 0.2) -> int:
     d = c - c[0]
     u, s, vt = np.linalg.svd(d - d.mean(axis=0), full_matrices=False)
     proj = d @ vt[0]
-    turns, direction, extreme = 0, 0, proj[0]
-    for x in proj[1:]:
+    pl = proj.tolist()  # Python floats: the same doubles, walked far faster than an array
+    turns, direction, extreme = 0, 0, pl[0]
+    for x in pl[1:]:
         if direction >= 0 and x < extreme - frac * size:
             turns += direction > 0
             direction, extreme = -1, x

@@ -143,6 +143,11 @@ class HistoryLog:
         self.track = np.zeros(cap, dtype=np.int64)
         self.z = np.zeros((cap, MEAS_DIM))
         self.seen = np.zeros(cap, dtype=bool)
+        # rows grouped by track (stable, so frame order within a track), for the first
+        # ``_index_n`` rows: built on demand, rebuilt when rows were appended since
+        self._index_n = -1
+        self._by_track: NDArray[np.intp] = np.zeros(0, dtype=np.intp)
+        self._track_sorted: IntArray = np.zeros(0, dtype=np.int64)
 
     def append(self, frame: int, ids: IntArray, z: FloatArray, seen: BoolArray | bool) -> None:
         """Log boxes ``z`` (k, >=4) of tracks ``ids`` (k,) at ``frame``."""
@@ -168,4 +173,13 @@ class HistoryLog:
         """Log rows of one track in frame order, optionally only those at frames <= ``up_to_frame``."""
         hi = self.n if up_to_frame is None else int(
             np.searchsorted(self.frame[: self.n], int(up_to_frame), side="right"))
-        return (self.track[:hi] == int(track_id)).nonzero()[0]
+        if up_to_frame is not None:
+            return (self.track[:hi] == int(track_id)).nonzero()[0]
+        # every row of one track: one stable sort of the log serves every track's lookup until
+        # the next append (a query reads every track; scanning the log for each was O(H x N))
+        if self._index_n != self.n:
+            self._by_track = np.argsort(self.track[: self.n], kind="stable")
+            self._track_sorted = self.track[: self.n][self._by_track]
+            self._index_n = self.n
+        a, b = np.searchsorted(self._track_sorted, [int(track_id), int(track_id) + 1])
+        return self._by_track[a:b]
