@@ -276,6 +276,18 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     return run_cli(a)
 
 
+def _cmd_watch(a: argparse.Namespace) -> int:
+    from .watch import run_cli
+
+    if a.every is not None and not a.instruction:
+        raise InputError("--every needs --instruction TEXT")
+    if a.every is not None and not a.every > 0:
+        raise InputError(f"--every: expected seconds > 0, got {a.every}")
+    run_cli(a.video, a.instruction, a.every, a.stride, a.json, sys.stdin, sys.stdout, sys.stderr,
+            parse=lambda text: _parse_query(text, a.parser))
+    return 0
+
+
 def _cmd_experiment(a: argparse.Namespace) -> int:
     from .table1 import run_table1
 
@@ -391,6 +403,17 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--no-peers", action="store_true", help="same as --peers none")
     b.add_argument("--json", action="store_true")
     b.set_defaults(fn=_cmd_bench)
+
+    w = sub.add_parser("watch", help="watch a video as a live source, answering as it plays")
+    w.add_argument("video", help="a video file (.mp4, .avi), read frame by frame")
+    w.add_argument("--instruction", help="answer this every --every seconds and at the end "
+                   "(without it: instructions typed on standard input, one a line)")
+    w.add_argument("--every", type=float, help="seconds of video between answers")
+    w.add_argument("--stride", type=_int_at_least(1),
+                   help="observe every N-th frame (default: about 7.5 frames per second)")
+    w.add_argument("--parser", choices=("rules", "embed"), default="rules")
+    w.add_argument("--json", action="store_true", help="one JSON line per answer")
+    w.set_defaults(fn=_cmd_watch)
 
     e = sub.add_parser("experiment", help="studies")
     e.add_argument("name", choices=("table1",))
