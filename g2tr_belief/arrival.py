@@ -60,6 +60,12 @@ def _intersection(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[n
     return iw * ih
 
 
+def _overlapping(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Rows of ``a`` (N, 4) whose intersection with ``box`` has a positive area."""
+    return np.flatnonzero((a[:, 0] < box[2]) & (a[:, 2] > box[0])
+                          & (a[:, 1] < box[3]) & (a[:, 3] > box[1]))
+
+
 def _inside_share(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
     """For each row of ``a`` (N, 4), the share of its area inside ``box``."""
     iw = np.clip(np.minimum(a[:, 2], box[2]) - np.maximum(a[:, 0], box[0]), 0, None)
@@ -111,17 +117,22 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
         assert box is not None
         area = max(float(box_area(box)), 1e-9)
         # a hand over the place hides it: those frames are no evidence (sum of overlaps)
+        # Only boxes that overlap this one add anything below (an IoU, a share or an area of
+        # 0 leaves every maximum and sum as it was), so the others are left out first.
         cover_h = np.zeros(len(d))
         if len(hand_b):
-            np.add.at(cover_h, hand_i, _intersection(hand_b, box) / area)
+            hs = _overlapping(hand_b, box)
+            np.add.at(cover_h, hand_i[hs], _intersection(hand_b[hs], box) / area)
         unknown = cover_h >= p.hand_cover
         present = np.zeros(len(d), dtype=bool)
         if len(det_b):
+            ds = _overlapping(det_b, box)
+            db, di = det_b[ds], det_i[ds]
             best = np.zeros(len(d))
-            np.maximum.at(best, det_i, iou_matrix(box[None], det_b)[0])
-            part = _inside_share(det_b, box) >= p.part_inside
+            np.maximum.at(best, di, iou_matrix(box[None], db)[0])
+            part = _inside_share(db, box) >= p.part_inside
             cover = np.zeros(len(d))
-            np.add.at(cover, det_i[part], _intersection(det_b[part], box) / area)
+            np.add.at(cover, di[part], _intersection(db[part], box) / area)
             present = ((best >= p.min_iou) | (cover >= p.part_cover)) & ~unknown
         # walk back from the end: the run of present frames continues through hands and through
         # absences shorter than the gap

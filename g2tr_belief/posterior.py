@@ -30,7 +30,7 @@ from scipy.special import logsumexp
 
 from .containment import GONE, HolderBelief, carrier_distribution
 from .event_time import interval_logmass, normalise
-from .geometry import box_area, box_gap, iou_matrix
+from .geometry import box_area, box_gap, box_iou
 from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
@@ -914,7 +914,7 @@ def _add(groups: list[dict[str, object]], k: int, c: int | str, box: tuple[float
         gb = g["box"]
         same = (gb is None and box is None) or (
             gb is not None and box is not None and
-            iou_matrix(np.array(gb)[None], np.array(box)[None])[0, 0] >= same_iou)
+            box_iou(gb, box) >= same_iou)  # type: ignore[arg-type]
         if same:
             g["p"] = float(g["p"]) + mass  # type: ignore[arg-type]
             by = g["by"]
