@@ -22,7 +22,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import box_area, overlap_fraction
+from .geometry import box_area, overlap_fraction, overlap_fractions
 from .history import TrackView
 from .interaction import CONTAINER_CLASSES
 
@@ -98,6 +98,35 @@ def _covered(box: NDArray[np.float64], others: Sequence[NDArray[np.float64]],
              min_share: float = 0.3) -> bool:
     """More than ``min_share`` of ``box`` lies under one of ``others``."""
     return any(overlap_fraction(box, o) > min_share for o in others)
+
+
+def _uncovered_frames(tv: TrackView, last: NDArray[np.float64], tracks: Sequence[TrackView],
+                      frames: NDArray[np.int64], hands: Mapping[int, NDArray[np.float64]],
+                      min_share: float) -> int:
+    """How many of ``frames`` (increasing) had ``last`` clear: no other track seen then, and no
+    hand, covering more than ``min_share`` of it (:func:`_covered` of every frame's seen boxes,
+    taken per track over all its seen frames at once)."""
+    if not len(frames):
+        return 0
+    covered = np.zeros(len(frames), dtype=bool)
+    lo, hi = int(frames[0]), int(frames[-1])
+    for o in tracks:
+        if o.id == tv.id:
+            continue
+        sf = o.seen_frames
+        a, b = np.searchsorted(sf, [lo, hi + 1])
+        if a == b:
+            continue
+        share = overlap_fractions(last, o.seen_boxes[a:b])
+        hit = sf[a:b][share > min_share]
+        if hit.size:
+            covered |= np.isin(frames, hit)
+    if hands:
+        for i, f in enumerate(frames.tolist()):
+            hb = hands.get(f)
+            if not covered[i] and hb is not None and _covered(last, list(hb), min_share):
+                covered[i] = True
+    return int((~covered).sum())
 
 
 def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], fps: float,
@@ -176,18 +205,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         evidence: dict[str, float] = {}
         # Hardening: frames after vanishing where the old place was clear and it was not seen.
         later = dense[(dense > t0 + win) & (dense <= end)]
-        misses = 0
-        for f in later:
-            blockers = [ob for o in tracks if o.id != tv.id and o.seen_near(int(f), 0)
-                        for ob in [o.box_at(int(f))] if ob is not None]
-            hb = hands.get(int(f))
-            if hb is not None:
-                blockers.extend(list(hb))
-            if not _covered(last, blockers, p.cover_overlap):
-                misses += 1
-                if misses >= p.max_hardening_frames:
-                    break  # the count is capped: no need to look further
-        misses = min(misses, p.max_hardening_frames)
+        misses = min(_uncovered_frames(tv, last, tracks, later, hands, p.cover_overlap),
+                     p.max_hardening_frames)
         if misses:
             logw[IN_PLACE] += misses * math.log(1 - p.p_detect)
             evidence["old place clear, not seen (frames)"] = float(misses)

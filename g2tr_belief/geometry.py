@@ -23,6 +23,7 @@ __all__ = [
     "iou_matrix",
     "mask_boxes",
     "overlap_fraction",
+    "overlap_fractions",
     "box_size",
 ]
 
@@ -54,6 +55,17 @@ def overlap_fraction(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     if iw <= 0 or ih <= 0:
         return 0.0
     return float(iw * ih / max((a[2] - a[0]) * (a[3] - a[1]), 1e-9))
+
+
+def overlap_fractions(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`overlap_fraction` of box ``a`` (4,) in each of the boxes ``b`` (N, 4), shape (N,)
+    (the same arithmetic, so the same numbers)."""
+    iw = np.minimum(a[2], b[:, 2]) - np.maximum(a[0], b[:, 0])
+    ih = np.minimum(a[3], b[:, 3]) - np.maximum(a[1], b[:, 1])
+    out = np.zeros(len(b))
+    ok = (iw > 0) & (ih > 0)
+    out[ok] = iw[ok] * ih[ok] / max((a[2] - a[0]) * (a[3] - a[1]), 1e-9)
+    return out
 
 
 def box_gap(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
