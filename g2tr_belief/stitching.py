@@ -111,16 +111,28 @@ def merge_views(parts: Sequence[TrackView]) -> TrackView:
                      colors=col)
 
 
+def _frame_bitsets(tracks: Sequence[TrackView]) -> list[int]:
+    """Each track's seen frames as the bits of one integer (bit ``f`` for frame ``f``): frames
+    two tracks share are then one ``&`` and a bit count, not a set intersection."""
+    top = max((int(tv.seen_frames[-1]) for tv in tracks if len(tv.seen_frames)), default=0)
+    out = []
+    for tv in tracks:
+        bits = np.zeros(top + 1, dtype=bool)
+        bits[tv.seen_frames] = True
+        out.append(int.from_bytes(np.packbits(bits, bitorder="little").tobytes(), "little"))
+    return out
+
+
 def stitch_tracks(tracks: Sequence[TrackView],
                   params: StitchParams | None = None) -> tuple[list[TrackView], dict[int, int]]:
     """Join fragments; returns the views and a map from every original id to its stitched id."""
     p = params or StitchParams()
     n = len(tracks)
-    seen_sets = [set(tv.seen_frames.tolist()) for tv in tracks]
+    seen_sets = _frame_bitsets(tracks)
     pairs: list[tuple[float, int, int]] = []
     for i in range(n):
         for j in range(i + 1, n):
-            if len(seen_sets[i] & seen_sets[j]) > p.max_shared_frames:
+            if (seen_sets[i] & seen_sets[j]).bit_count() > p.max_shared_frames:
                 continue
             if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
                 continue
@@ -141,7 +153,8 @@ def stitch_tracks(tracks: Sequence[TrackView],
         if ri == rj:
             continue
         # a join must keep every pair inside the group never seen together
-        shared = sum(len(seen_sets[a] & seen_sets[b]) for a in members[ri] for b in members[rj])
+        shared = sum((seen_sets[a] & seen_sets[b]).bit_count() for a in members[ri]
+                     for b in members[rj])
         if shared > p.max_shared_frames:
             continue
         parent[rj] = ri
