@@ -16,6 +16,7 @@ Usage::
 
     python -m experiments.scaling --out experiments/results/scaling
     python -m experiments.scaling --objects 1,10 --frames 1800 --out /tmp/s   # a smaller grid
+    python -m experiments.scaling --profile 100,1000    # cProfile's top lines of one stream
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["measure_one", "exponent", "run_study", "main"]
+__all__ = ["measure_one", "profile", "exponent", "run_study", "main"]
 
 OBJECTS = (1, 10, 30, 100, 300)
 FRAMES = (1800, 18000, 108000)
@@ -86,6 +87,41 @@ def measure_one(objects: int, frames: int, seed: int = 0, fps: float = 30.0,
             t.step(f, bx, sc)
         out["tracker_fps_cpu"] = frames / (clock() - t0)
     return out
+
+
+def profile(objects: int, frames: int, seed: int = 0, top: int = 12) -> str:
+    """cProfile's top lines (by own time) of the whole belief on one stream: the frames observed
+    and advanced, then the query at the last frame, each profiled apart."""
+    import cProfile
+    import io
+    import pstats
+
+    from experiments.bench import IMAGE_H, IMAGE_W, make_stream
+    from g2tr_belief import Belief, Detections, VideoInfo
+
+    stream = make_stream(objects, frames, np.random.default_rng(seed))
+    video = VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)), n_frames=frames)
+    recs = [Detections(source="bench", frame=f, boxes=bx, scores=sc, labels=("cup",) * len(bx))
+            for f, (bx, sc) in enumerate(zip(stream.boxes, stream.scores, strict=True))]
+    b = Belief(video)
+    b.posterior(INSTRUCTION)  # the parser's patterns compiled before the profile
+    b = Belief(video)
+    out = []
+    for what, run in (("observe + advance, every frame", lambda: [
+            (b.observe(r), b.advance(f)) for f, r in enumerate(recs)]),
+            ("query at the last frame", lambda: b.posterior(INSTRUCTION))):
+        pr = cProfile.Profile()
+        pr.enable()
+        run()
+        pr.disable()
+        buf = io.StringIO()
+        st = pstats.Stats(pr, stream=buf)
+        st.strip_dirs().sort_stats("tottime").print_stats(top)
+        lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
+        start = next(i for i, ln in enumerate(lines) if ln.lstrip().startswith("ncalls"))
+        out.append(f"## {what} ({objects} objects x {frames} frames)\n\n```\n"
+                   + "\n".join([lines[0].strip()] + lines[start:]) + "\n```\n")
+    return "\n".join(out)
 
 
 def exponent(sizes: Sequence[float], costs: Sequence[float]) -> float:
@@ -186,7 +222,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=1800.0, help="seconds per configuration")
     ap.add_argument("--out", help="folder for scaling.json and the plots")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # OBJECTS,FRAMES: one child's measurement
+    ap.add_argument("--profile", metavar="OBJECTS,FRAMES",
+                    help="print cProfile's top lines of the whole belief on one stream instead")
     a = ap.parse_args(argv)
+    if a.profile:
+        o, f = (int(x) for x in a.profile.split(","))
+        print(profile(o, f, a.seed))
+        return 0
     if a.one:
         o, f = (int(x) for x in a.one.split(","))
         print(json.dumps(measure_one(o, f, a.seed)))
