@@ -30,7 +30,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, TextIO
 
-__all__ = ["WatchStats", "watch", "AUTO_RATE_HZ"]
+__all__ = ["WatchStats", "watch", "bare_decoding", "speed_table", "AUTO_RATE_HZ"]
 
 #: Processed frames per second of video when the stride is not given (as ``g2tr run VIDEO``).
 AUTO_RATE_HZ = 7.5
@@ -215,3 +215,49 @@ def run_cli(path: str, instruction: str | None, every_s: float | None, stride: i
           f"detector {st.detect_s:.2f} s, decoding {st.decode_s:.2f} s, peak RSS "
           f"{st.peak_rss_mb:.0f} MB", file=err)
     return st
+
+
+def bare_decoding(path: str) -> tuple[int, float, float]:
+    """OpenCV alone on the file: ``(frames, wall s, CPU s)`` of ``cv2.VideoCapture.read`` over
+    every frame (what any pipeline reading this file pays at least)."""
+    import cv2
+
+    cap = cv2.VideoCapture(path)
+    n, t0, c0 = 0, time.perf_counter(), time.process_time()
+    try:
+        while cap.read()[0]:
+            n += 1
+    finally:
+        cap.release()
+    return n, time.perf_counter() - t0, time.process_time() - c0
+
+
+def speed_table(paths: list[str], instruction: str = "give me the cup I moved last",
+                every_s: float = 10.0) -> list[dict[str, Any]]:
+    """Per video, in one process: bare decoding, then the whole watch (decoding, the scene detector
+    on every ``round(fps / 7.5)``-th frame, the belief and an answer every ``every_s`` s). CPU
+    seconds are the process's, so other programs on the machine do not count."""
+    import cv2
+
+    rows = []
+    for p in paths:
+        cap = cv2.VideoCapture(p)
+        size = (int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+        cap.release()
+        n, dw, dc = bare_decoding(p)
+        st = watch(p, instruction=instruction, every_s=every_s)
+        rows.append({"video": p, "size": list(size), "frames": n, "video_s": st.video_s,
+                     "decode_fps_cpu": n / dc, "decode_fps_wall": n / dw,
+                     "pipeline_fps_cpu": st.frames / st.cpu_s, "pipeline_fps_wall": st.frames / st.wall_s,
+                     "realtime_cpu": st.video_s / st.cpu_s, "realtime_wall": st.speed,
+                     "processed": st.processed, "detector_s": st.detect_s, "engine_s": st.engine_s,
+                     "decode_s": st.decode_s, "wall_s": st.wall_s, "cpu_s": st.cpu_s,
+                     "engine_share": st.engine_s / st.wall_s, "peak_rss_mb": st.peak_rss_mb})
+    return rows
+
+
+if __name__ == "__main__":
+    # python -m experiments.watch VIDEO... : the speed table of CONTRACT's watch on each file
+    import sys
+
+    print(json.dumps(speed_table(sys.argv[1:]), indent=1))
