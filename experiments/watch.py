@@ -257,7 +257,7 @@ def speed_table(paths: list[str], instruction: str = "give me the cup I moved la
 
 
 if __name__ == "__main__":
-    # python -m experiments.watch VIDEO... : the speed table of CONTRACT's watch on each file
+    # python -m experiments.watch VIDEO... : bare decoding and the whole watch, per file
     import sys
 
     print(json.dumps(speed_table(sys.argv[1:]), indent=1))
