@@ -30,7 +30,7 @@ from scipy.special import logsumexp
 
 from .containment import GONE, HolderBelief, carrier_distribution
 from .event_time import interval_logmass, normalise
-from .geometry import box_area, box_gap, box_iou
+from .geometry import box_area, box_gap, box_iou, iou_matrix
 from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
