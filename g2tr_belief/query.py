@@ -12,13 +12,17 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field, replace
 
-__all__ = ["Query", "Relation", "Reading", "VERBS", "ROLES", "parse_instruction", "canonical_verb"]
+__all__ = ["Query", "Relation", "Reading", "VERBS", "ROLES", "ALL", "parse_instruction",
+           "canonical_verb", "parse_count", "partner_reading", "NUMBER_WORDS"]
 
 #: Canonical event verbs: the contract's verbs plus those of the real clips.
 VERBS: tuple[str, ...] = (
     "move", "push", "pick_place", "drop", "wipe", "pour", "put_in", "take_out", "cover",
     "uncover", "stack", "swap", "place", "rotate", "replace", "hold", "near",
 )
+
+#: ``Query.count`` of a request for every object that fits ("all the cups I poured into").
+ALL = "all"
 
 #: Roles an object can play in an event: the acted-on ``object`` (the hand moved it), the
 #: ``target`` (receiver: poured into, put into, covered, stacked on, replaced).
@@ -28,8 +32,10 @@ ROLES: tuple[str, ...] = ("object", "target")
 @dataclass(frozen=True, slots=True)
 class Relation:
     """A constraint to another object or event: ``kind`` in ``near``, ``replaced``, ``source``,
-    ``contains`` (the wanted object holds or covers ``ref``), ``after``, ``before``; ``ref`` the
-    other object's words or a sub-query."""
+    ``contains`` (the wanted object holds or covers ``ref``), ``after``, ``before``, ``partner``
+    (the other participant of the event is ``ref``: "everything I put in *the box*", "the cups I
+    covered *the balls* with"; read by the answer set of a plural request); ``ref`` the other
+    object's words or a sub-query."""
 
     kind: str
     ref: str | Query
@@ -56,6 +62,9 @@ class Query:
     alternatives : the readings of the instruction a parser found, each a :class:`Reading`
         (a query without alternatives of its own, and its probability); the first is this query's
         own reading. Empty when the parser gave one reading (taken as certain).
+    count : how many objects are asked for: ``None`` for one (a singular request), an int ``k``
+        for "the two cloths I dropped" / "both cups" / "the three cubes", or :data:`ALL` for
+        "all the cups", "every cup", "everything I put in the box", "the cups I poured into".
     """
 
     instruction: str
@@ -67,10 +76,15 @@ class Query:
     relations: tuple[Relation, ...] = field(default=())
     vocab_match: tuple[tuple[str, float], ...] = ()
     alternatives: tuple[Reading, ...] = ()
+    count: int | str | None = None
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
             raise ValueError(f"Query.role: {self.role!r} is not one of {ROLES}")
+        if not (self.count is None or self.count == ALL or
+                (isinstance(self.count, int) and not isinstance(self.count, bool)
+                 and self.count >= 2)):
+            raise ValueError(f"Query.count: {self.count!r} is not None, {ALL!r} or an int >= 2")
         for w, p in self.vocab_match:
             if not (0.0 <= p <= 1.0 + 1e-9):
                 raise ValueError(f"Query.vocab_match: p of {w!r} is {p}, not in [0, 1]")
@@ -85,10 +99,19 @@ class Query:
         return self.alternatives or (Reading(replace(self, alternatives=()), 1.0),)
 
     @property
+    def plural(self) -> bool:
+        """Several objects are asked for (:attr:`count` is set)."""
+        return self.count is not None
+
+    @property
     def temporal_question(self) -> str:
-        """The question an event localizer is asked (G2TR's Temporal Parser output)."""
+        """The question an event localizer is asked (G2TR's Temporal Parser output); a plural
+        request asks for the time of every such event."""
         if self.verb is None:
             return ""
+        if self.plural:
+            return (f"when does each {self.verb.replace('_', ' ')} happen? give the exact "
+                    f"timestamp of every one")
         return f"when is the {self.verb.replace('_', ' ')} happening? give the exact timestamp"
 
     @property
@@ -107,6 +130,8 @@ class Query:
             "relations": [{"kind": r.kind, "ref": r.ref.to_dict() if isinstance(r.ref, Query)
                            else r.ref} for r in self.relations],
             "vocab_match": [[w, round(p, 4)] for w, p in self.vocab_match]}
+        if self.count is not None:  # absent for a singular request, as before plurals
+            d["count"] = self.count
         if self.alternatives:
             d["alternatives"] = [{**r.query.to_dict(), "p": round(r.p, 4)}
                                  for r in self.alternatives]
@@ -176,6 +201,79 @@ _ORDINALS = ((r"\b(first|earliest)\b", 1), (r"\bsecond\b", 2), (r"\bthird\b", 3)
              (r"\b(last|latest|just|most recently|recently)\b", -1))
 
 
+#: Number words of "the two cloths", "the three cubes".
+NUMBER_WORDS = {"two": 2, "three": 3, "four": 4, "five": 5, "six": 6, "2": 2, "3": 3, "4": 4, "5": 5,
+            "6": 6}
+_PLURAL_GENERIC = ("objects", "things", "items", "ones", "stuff")
+#: Words that ask for every object that fits; "everything" is one with no class.
+_ALL_WORDS = ("all", "every", "each", "everything", "any", "anything", "everyone")
+#: Where the head phrase of a request ends: a relative clause or a preposition after the noun.
+_HEAD_END = re.compile(r"\b(that|which|who|i|you|we|whose|the person|someone|with|in|into|inside|"
+                       r"on|onto|from|near|next|beside|under|to|of the|at|by|after|before)\b")
+
+
+def _plural_of(word: str) -> str | None:
+    """The class word (or ``"object"``) whose plural ``word`` is; ``None`` if it is not one
+    ("cups" -> "cup", "boxes" -> "box", "glasses" -> "glass", "things" -> "object")."""
+    if word in _PLURAL_GENERIC:
+        return "object"
+    if word in CLASSES:
+        return None
+    if word.endswith("es") and word[:-2] in CLASSES and word[:-2].endswith(("s", "x", "ch", "sh")):
+        return word[:-2]
+    if word.endswith("s") and word[:-1] in CLASSES:
+        return word[:-1]
+    return None
+
+
+def _head_phrase(text: str) -> str:
+    """The words naming the wanted objects: the request without its politeness and imperative,
+    up to a relative clause or a preposition ("could you fetch both green cups I moved" ->
+    "both green cups")."""
+    low = " ".join(text.lower().split())
+    low = re.sub(r"^(please |could you |can you |would you |will you |i need |i want |"
+                 r"where are |where did |where is |find me |show me )+", "", low)
+    low = re.sub(r"^(please )?(pick( up)?|give( me)?|hand( me)?|remove|point to|bring( me)?|"
+                 r"grab|get( me)?|find|show( me)?|fetch|take|pass( me)?|collect|gather)\b", "",
+                 low).strip()
+    end = _HEAD_END.search(low)
+    return low[:end.start()] if end and end.start() > 0 else low
+
+
+def parse_count(text: str) -> int | str | None:
+    """How many objects a request asks for (see :attr:`Query.count`): ``None`` for one, an int
+    for "the two cloths", "both cups", :data:`ALL` for "all the cups", "every cup",
+    "everything I ...", or a plural head noun ("the cups I poured into").
+
+    Only the head phrase counts (the words up to the relative clause or a preposition), so
+    "the cup with the balls in it" asks for one cup.
+
+    >>> [parse_count(t) for t in ("Give me the cup", "Give me both cups", "Hand me everything I "
+    ...  "put in the box", "the two cloths I dropped", "all the balls", "the ball with the cubes")]
+    [None, 2, 'all', 2, 'all', None]
+    """
+    words = re.findall(r"[a-z0-9]+", _head_phrase(text))
+    count: int | str | None = None
+    for w in words:
+        if w in NUMBER_WORDS:
+            count = NUMBER_WORDS[w]
+        elif w == "both":
+            count = 2
+        elif w in _ALL_WORDS and count is None:
+            count = ALL
+        if w in ("everything", "anything", "everyone"):
+            return count if count is not None else ALL
+        if w in CLASSES or w in _GENERIC:
+            return count if w != "ones" else (count or ALL)
+        if _plural_of(w) is not None:
+            return count if count is not None else ALL
+    if count is None and words and len(words[-1]) > 3 and words[-1].endswith("s") and \
+            not words[-1].endswith(("ss", "us", "is", "os", "as")) and words[0] in (
+                "the", "my", "those", "these", "some"):
+        return ALL  # a plural noun the catalogue does not know ("the jars", "my keys")
+    return count
+
+
 def canonical_verb(word: str) -> str | None:
     """Map a verb as written to a canonical verb (``None`` when it names no event)."""
     for pat, verb, _ in _VERB_RULES:
@@ -197,15 +295,16 @@ def _noun_phrase(text: str) -> tuple[str | None, tuple[str, ...]]:
         if w in ("left", "right", "leftmost", "rightmost", "top", "bottom", "dirty", "big",
                  "small", "large"):
             attrs.append(w.replace("most", ""))
-        if w in CLASSES or (w.endswith("s") and w[:-1] in CLASSES):
-            base = w if w in CLASSES else w[:-1]
+        plural = _plural_of(w)
+        if w in CLASSES or (plural is not None and plural != "object"):
+            base = w if w in CLASSES else str(plural)
             if base == "orange" and attrs and attrs[-1] == "orange" and i + 1 < len(words) and \
                     words[i + 1] in CLASSES:
                 continue
             if attrs and attrs[-1] == base:
                 attrs.pop()
             return _CLASS_ALIAS.get(base, base), tuple(attrs)
-        if w in _GENERIC:
+        if w in _GENERIC or plural == "object" or w in ("everything", "anything"):
             return None, tuple(attrs)
     return None, tuple(attrs)
 
@@ -266,5 +365,57 @@ def parse_instruction(text: str) -> Query:
         relations.append(Relation("source", pour_src.group(2).strip()))
     if cls is None and verb == "wipe":
         cls = None
+    count = parse_count(t)
+    if count is not None:
+        # a plural request's objects are named by its head phrase (politeness and all)
+        hc, ha = _noun_phrase(_head_phrase(t))
+        if hc is not None or cls is None:
+            cls, attrs = hc, ha + tuple(a for a in attrs if a in ("left", "right") and a not in ha)
+        verb, role, ordinal, relations = _plural_reading(head, verb, role, ordinal, relations)
     return Query(instruction=t, verb=verb, role=role, object_class=cls, attributes=attrs,
-                 ordinal=ordinal, relations=tuple(relations))
+                 ordinal=ordinal, relations=tuple(relations), count=count)
+
+
+#: "(I) put in the box", "stacked on the notebook", "covered with the cup": the wanted objects
+#: are the event's ``object`` or ``target`` and the phrase names the other participant.
+_PARTNER_RULES: tuple[tuple[str, str, str], ...] = (
+    (r"\b(?:put|placed|dropped|kept|set) (?:in|into|inside) (?:the |a |my )?([a-z]+(?: [a-z]+)?)$",
+     "put_in", "object"),
+    (r"\b(?:put|placed|dropped|kept|set) (?:the |a |my )([a-z]+(?: [a-z]+)?) (?:in|into|inside)$",
+     "put_in", "target"),
+    (r"\b(?:took|taken|take|removed) out of (?:the |a |my )?([a-z]+(?: [a-z]+)?)$", "take_out",
+     "object"),
+    (r"\b(?:stacked|put|placed) on(?: top of)? (?:the |a |my )?([a-z]+(?: [a-z]+)?)$", "stack",
+     "object"),
+    (r"\bstacked (?:the |a |my )([a-z]+(?: [a-z]+)?) on$", "stack", "target"),
+    (r"\b(?:covered|hid|hidden) (?:with|under) (?:the |a |my )?([a-z]+(?: [a-z]+)?)$", "cover",
+     "target"),
+    (r"\b(?:covered|used to cover|put over) (?:the |a |my )([a-z]+(?: [a-z]+)?)(?: with)?$",
+     "cover", "object"),
+)
+
+
+def _plural_reading(head: str, verb: str | None, role: str, ordinal: int | None,
+                    relations: list[Relation]
+                    ) -> tuple[str | None, str, int | None, list[Relation]]:
+    """A plural request's event reading: the other participant named in the clause becomes a
+    ``partner`` relation (its role read from where the phrase stands: "everything I put in the
+    box" asks for the objects put in, "the boxes I put the balls in" for the containers), and
+    ordinals do not apply ("all the cups I moved last" asks for every cup moved)."""
+    found = partner_reading(head)
+    if found is not None:
+        return found[0], found[1], None, relations + [found[2]]
+    return verb, role, None, relations
+
+
+def partner_reading(text: str) -> tuple[str, str, Relation] | None:
+    """``(verb, role, Relation("partner", words))`` when the clause ends naming the event's
+    other participant ("... I put in the box" -> ``("put_in", "object", partner 'box')``),
+    else ``None``."""
+    clause = re.sub(r"[,.?!]+|\bplease\b", " ", text.lower())
+    clause = " ".join(clause.split())
+    for pat, v, r in _PARTNER_RULES:
+        m = re.search(pat, clause)
+        if m and _noun_phrase(m.group(1))[0] is not None:
+            return v, r, Relation("partner", m.group(1))
+    return None

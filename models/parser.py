@@ -45,7 +45,16 @@ from typing import Any
 import numpy as np
 
 from g2tr_belief.observations import Parse, ParseReading
-from g2tr_belief.query import CLASSES, Query, Reading, Relation, parse_instruction
+from g2tr_belief.query import (
+    ALL,
+    CLASSES,
+    NUMBER_WORDS,
+    Query,
+    Reading,
+    Relation,
+    parse_instruction,
+    partner_reading,
+)
 
 from .verb_lexicon import (
     CANONICAL_FAMILY,
@@ -806,6 +815,34 @@ def _attributes(head: Any | None, rules_attrs: tuple[str, ...], cls: str | None
     return tuple(out)
 
 
+def _count(head: Any | None, q_rules: Query) -> int | str | None:
+    """How many objects the request asks for (``Query.count``), from the head noun's
+    dependents: a number ("the two cloths"), "both", "all" / "every" / "each", "everything",
+    or a plural head ("the cups I poured into"); the rules' count when the parse shows none."""
+    if head is None:
+        return q_rules.count
+    low = head.lower_
+    if low in ("everything", "anything", "everyone"):
+        return ALL
+    if low in ("all", "each", "both", "every") and head.pos_ != "NOUN":  # "all of the cubes"
+        return 2 if low == "both" else ALL
+    quant: int | str | None = None
+    for c in head.children:
+        w = c.lower_
+        if c.dep_ == "nummod" and w in NUMBER_WORDS:
+            return NUMBER_WORDS[w]
+        if c.dep_ in ("det", "predet", "amod") and w == "both":
+            return 2
+        if c.dep_ in ("det", "predet") and w in ("all", "every", "each"):
+            quant = ALL
+    if quant is not None:
+        return quant
+    if head.tag_ in ("NNS", "NNPS") and head.lemma_.lower() != low and not (
+            low.endswith(("ss", "us", "is", "os", "as")) and not low.endswith("sses")):
+        return ALL  # "thermos", "cactus", "canvas" are not plurals (as in _lemma)
+    return q_rules.count
+
+
 def _event_readings(text: str) -> tuple[list[tuple[str, str, float]], str | None, Frame | None,
                                         Any | None, Any | None]:
     """Readings, where they came from, the frame, the head token and the parse."""
@@ -876,18 +913,28 @@ def parse_detailed(text: str, vocabulary: tuple[str, ...] | None = None) -> Pars
             cls not in CLASSES:
         # the parse found no noun (a tagger slip on a rare word): keep the rules' word
         cls = q_rules.object_class if q_rules.object_class is not None else cls
+    count = _count(head, q_rules)
+    if count is not None and cls is None and q_rules.count is not None:
+        cls = q_rules.object_class  # "all of the cubes": the head is the quantifier
     attrs = _attributes(head, q_rules.attributes, cls)
     ordinal = _ordinal(head_text, q_rules)
     relations = [r for r in q_rules.relations if r.kind not in ("after", "before")]
     if sub is not None and m is not None:
         relations.append(Relation(_ORDER_WORDS[m.group(2).lower()], _sub_query(sub)))
+    if count is not None:
+        # a plural request: the other participant named in the clause bounds the set ("everything
+        # I put in the box"); ordinals do not apply ("all the cups I moved last": every cup)
+        ordinal = None
+        partner = partner_reading(head_text)
+        if partner is not None and not any(r.kind == "partner" for r in relations):
+            relations.append(partner[2])
     held = _CONTAINS.search(head_text)
     if held and not any(r.kind == "contains" for r in relations):
         # "the tumbler that has the dice under it": the rules know only the catalogue's words
         relations.append(Relation("contains", held.group(2).lower()))
     base = Query(instruction=text, verb=None, role="object", object_class=cls,
                  attributes=attrs, ordinal=ordinal, relations=tuple(relations),
-                 vocab_match=vocab_match(cls, vocabulary))
+                 vocab_match=vocab_match(cls, vocabulary), count=count)
 
     def reading(v: str | None, r: str) -> Query:
         rel = list(base.relations)
