@@ -43,6 +43,7 @@ from .lookalikes import resolve_holders
 from .measurements import HAND_LABELS, MeasurementBuilder, MeasurementState
 from .observations import Detections, Observation, ObservationLog, Track, VideoInfo
 from .params import BeliefParams
+from .plural import AnswerSet, answer_set, membership
 from .posterior import Posterior, answer_query, mix_posteriors
 from .query import Query, parse_instruction
 from .track_store import TrackStore, TrackStoreState
@@ -275,10 +276,30 @@ class Belief:
             post = mix_posteriors(q, [(r.p, self._answer(r.query, tracks, segs, holders, parts,
                                                          clarified, t))
                                       for r in readings], self.params.posterior.same_box_iou)
+        if q.count is not None:
+            post = replace(post, answer_set=self._answer_set(q, readings, tracks, segs, holders,
+                                                             parts, t))
         whole = self.cursor >= v.current_frame
         if frame is None or not (whole if smooth is None else smooth):
             return post
         return self._smoothed_boxes(post, tracks, t)
+
+    def _answer_set(self, q: Query, readings: Sequence[Any], tracks: Sequence[TrackView],
+                    segs: Sequence[Segment], holders: Mapping[int, HolderBelief],
+                    parts: Mapping[int, int], frame: int) -> AnswerSet:
+        """The answer set of a plural request (:mod:`.plural`): each track's membership under
+        each reading, weighed by the readings' probabilities."""
+        ev, v = self._evidence, self.video
+        m: dict[int, float] = {}
+        for r in readings:
+            rq = replace(r.query, count=q.count) if len(readings) > 1 or q.alternatives else q
+            mr = membership(rq, tracks, segs, holders,
+                            ev.time_answers(ev.question_for(rq), self.cards), v.fps, v.n_frames,
+                            posterior=self.params.posterior)
+            for k, x in mr.items():
+                m[k] = m.get(k, 0.0) + r.p * x
+        return answer_set(q.count if q.count is not None else "all", m, tracks, holders, frame,
+                          parts, same_box_iou=self.params.posterior.same_box_iou)
 
     def _answer(self, q: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
                 holders: Mapping[int, HolderBelief], parts: Mapping[int, int],

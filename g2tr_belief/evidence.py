@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .checkpoint import RECORD
 from .event_time import time_loglik
 from .identity import IdentityEvidence
-from .likelihoods import Cards
+from .likelihoods import Cards, EventTimeCard
 from .observations import (
     Choice,
     ClassAnswer,
@@ -119,6 +119,16 @@ class EvidenceStore:
                     n_frames: int) -> NDArray[np.float64] | None:
         """(n_frames,) log-likelihood of the event frame from the event-time answers to
         ``question`` (all answers when ``None``), or ``None`` without answers."""
+        answers = self.time_answers(question, cards)
+        if not answers:
+            return None
+        return time_loglik(answers, fps, n_frames)
+
+    def time_answers(self, question: str | None,
+                     cards: Cards) -> list[tuple[float, EventTimeCard]]:
+        """``(seconds, card)`` of the event-time answers to ``question`` (all answers when
+        ``None``; when several questions were asked and none is ``question``, those of the
+        parse's temporal question)."""
         answers = [r for r in self._frame_free if isinstance(r, EventTime)]
         if question is not None:
             questions = {r.question for r in answers}
@@ -128,10 +138,7 @@ class EvidenceStore:
                 # several questions and none is ours: use those of the parse's temporal question
                 tq = {p.temporal_question for p in self._frame_free if isinstance(p, Parse)}
                 answers = [r for r in answers if r.question in tq] or answers
-        if not answers:
-            return None
-        return time_loglik(((r.seconds, cards.for_source("event_time", r.source))
-                            for r in answers), fps, n_frames)
+        return [(r.seconds, cards.for_source("event_time", r.source)) for r in answers]
 
     def relation_time_logliks(self, q: Query, cards: Cards, fps: float,
                               n_frames: int) -> dict[int, NDArray[np.float64]]:

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -36,6 +37,9 @@ from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
 from .verbs import VerbTable, default_table
+
+if TYPE_CHECKING:  # plural.py reads this module's helpers
+    from .plural import AnswerSet
 
 __all__ = ["Candidate", "EventPosterior", "Posterior", "PosteriorParams", "answer_query",
            "mix_posteriors", "segment_posterior", "event_posterior", "credible_interval",
@@ -174,13 +178,21 @@ class Posterior:
     event: EventPosterior | None = None  # the answer's event time (None: the query names none)
     # the named terms of log p(s | answer), one value per segment of segment_p
     segment_terms: tuple[tuple[str, NDArray[np.float64]], ...] = ()
+    #: a plural request's answer set (:mod:`g2tr_belief.plural`); ``None`` for a singular one
+    answer_set: AnswerSet | None = None
 
     @property
     def box(self) -> tuple[float, float, float, float] | None:
+        """The MAP box; for a plural request, its most probable member's."""
+        if self.answer_set is not None and self.answer_set.members:
+            return self.answer_set.members[0].box
         return self.candidates[0].box if self.candidates else None
 
     @property
     def p(self) -> float:
+        """The MAP box's mass; for a plural request, its most probable member's membership."""
+        if self.answer_set is not None and self.answer_set.members:
+            return self.answer_set.members[0].p
         return self.candidates[0].p if self.candidates else 0.0
 
     @property
@@ -211,10 +223,15 @@ class Posterior:
     def to_dict(self) -> dict[str, object]:
         """The ``g2tr ground --json`` object of CONTRACT.md §4 (with ``event_interval``)."""
         iv = self.event_interval
-        return {"frame": self.frame, "box": None if self.box is None else list(self.box),
-                "p": self.p, "candidates": [c.to_dict() for c in self.candidates],
-                "event_seconds": self.event_seconds,
-                "event_interval": None if iv is None else list(iv)}
+        d: dict[str, object] = {
+            "frame": self.frame, "box": None if self.box is None else list(self.box),
+            "p": self.p, "candidates": [c.to_dict() for c in self.candidates],
+            "event_seconds": self.event_seconds,
+            "event_interval": None if iv is None else list(iv)}
+        if self.answer_set is not None:  # plural requests only: a singular one is unchanged
+            d["answers"] = self.answer_set.to_dicts()
+            d["answers_p"] = self.answer_set.p
+        return d
 
 
 def _words_match(tv: TrackView, words: str, p: PosteriorParams | None = None) -> float:

@@ -26,7 +26,7 @@ from g2tr_belief.observations import (
 )
 from g2tr_belief.query import Query, parse_instruction
 
-from .queried import STEP, queried_event, temporal_question
+from .queried import STEP, plural_events, queried_event, temporal_question
 from .truth import SceneTruth, load_truth
 
 __all__ = ["OracleConfig", "oracle_records", "oracle_log", "video_info"]
@@ -98,8 +98,9 @@ def oracle_records(truth: SceneTruth, query_index: int, *, query: Query | None =
         Parse(source=SOURCE, instruction=qt.instruction, temporal_question=tq,
               object_question=f"the {q.object_class or 'object'}", action="pick",
               extra={STEP: "parse"}),
-        EventTime(source=SOURCE, question=tq, seconds=round(qe.seconds, 6), confidence=1.0,
-                  extra={STEP: "event"}),
+        *(EventTime(source=SOURCE, question=tq, seconds=round(e.seconds, 6), confidence=1.0,
+                    extra={STEP: "event"})
+          for e in (plural_events(truth, qt, q) if q.count is not None else [qe])),
         ClassAnswer(source=SOURCE, question=f"Which object: {qt.instruction}?", label=ans.cls,
                     confidence=1.0, extra={STEP: "class"}),
     ]

@@ -9,7 +9,7 @@ object was last seen.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from g2tr_belief.query import Query, parse_instruction
 from .truth import EventTruth, QueryTruth, SceneTruth
 
 __all__ = ["VERB_MATCHES", "QueriedEvent", "queried_event", "event_role_object",
-           "temporal_question", "STEP"]
+           "temporal_question", "plural_events", "STEP"]
 
 #: Extra key naming the pipeline step a record belongs to (a key readers may ignore).
 STEP = "step"
@@ -100,3 +100,20 @@ def queried_event(truth: SceneTruth, qt: QueryTruth, query: Query | None = None)
     vis = np.flatnonzero(truth.objects[qt.answer].visible > 0.05)
     last = int(vis[-1]) if len(vis) else truth.current_frame
     return QueriedEvent(None, last / truth.fps, q)
+
+
+def plural_events(truth: SceneTruth, qt: QueryTruth, query: Query | None = None
+                  ) -> list[QueriedEvent]:
+    """The events a plural request is about: the queried event of each of its ``answers`` (the
+    first answer's first), each event once; the query's own event when it has no ``answers``."""
+    q = query if query is not None else parse_instruction(qt.instruction)
+    members = list(qt.answers) or [qt.answer]
+    if qt.answer in members:
+        members.remove(qt.answer)
+    out: list[QueriedEvent] = []
+    for m in [qt.answer, *members]:
+        qe = queried_event(truth, replace(qt, answer=m, event=qt.event if m == qt.answer
+                                          else None), q)
+        if qe.event is None or all(o.event is not qe.event for o in out):
+            out.append(qe)
+    return out

@@ -51,7 +51,14 @@ from g2tr_belief.query import CLASSES, Query, parse_instruction
 
 from .cards import ModelCards, load_cards
 from .oracle import video_info
-from .queried import STEP, QueriedEvent, event_role_object, queried_event, temporal_question
+from .queried import (
+    STEP,
+    QueriedEvent,
+    event_role_object,
+    plural_events,
+    queried_event,
+    temporal_question,
+)
 from .truth import EventTruth, SceneTruth, load_truth
 
 __all__ = ["G2TRPipeline", "SimulatedConfig", "simulated_records", "simulated_log",
@@ -262,15 +269,16 @@ class _Sim:
         return oa.cls == ob.cls and oa.color == ob.color
 
     # ---------------------------------------------------------------- event localizer
-    def localize(self) -> int:
+    def localize(self, qe: QueriedEvent | None = None) -> int:
         c = self.cards.event_localizer
+        qe = qe or self.qe
         p_err = min(1.0, c.base_err + c.mh_err * ("MH" in self.tags) +
                     c.mi_err * ("MI" in self.tags) + c.sc_err * ("SC" in self.tags))
-        s = self.qe.seconds
+        s = qe.seconds
         if self.rng.random() >= p_err:
             s = s + self.rng.normal(0.0, c.jitter_s)
         else:
-            others = [e for e in self.t.events if e is not self.qe.event]
+            others = [e for e in self.t.events if e is not qe.event]
             u = self.rng.random()
             if others and u < c.p_other_event:
                 e = others[int(self.rng.integers(len(others)))]
@@ -560,6 +568,15 @@ class _Sim:
         self.emit(EventTime(source=ec.source, question=tq, seconds=float(k),
                             latency_s=self.lat(ec.latency_s, ec.latency_cv),
                             extra={STEP: "event", "reply": f"It happens at {k} seconds."}))
+        if self.q.count is not None:
+            # a plural request: the localizer lists every such event, each time with the noise
+            # of its card (one answer per event of the other members; the reply's latency is
+            # the first answer's)
+            for qe in plural_events(self.t, self.qt, self.q)[1:]:
+                km = self.localize(qe)
+                self.emit(EventTime(source=ec.source, question=tq, seconds=float(km),
+                                    latency_s=0.0,
+                                    extra={STEP: "event", "reply": f"Also at {km} seconds."}))
         interval = interval_frames(k, self.t.fps, self.t.n_frames, self.pipe)
         if interval:
             self.g2tr_loop(interval)

@@ -88,6 +88,9 @@ class QueryTruth:
     answer_box: tuple[float, float, float, float]
     tags: tuple[str, ...]
     event: int | None = None  # index into events when truth.json names it
+    #: a plural request's objects and their answer boxes (empty for a singular request)
+    answers: tuple[str, ...] = ()
+    answer_boxes: tuple[tuple[float, float, float, float], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -249,9 +252,22 @@ def truth_from_dict(t: Any, script: Mapping[str, Any] | None = None, *,
         ev = q.get("event")
         if ev is not None and not (isinstance(ev, int) and 0 <= ev < len(events)):
             raise TruthError(f"event index {ev!r} out of range", file=tfile, path=p + ".event")
+        members = q.get("answers", [])
+        if not isinstance(members, list) or any(a not in objects for a in members):
+            raise TruthError(f"expected a list of object ids, got {members!r}", file=tfile,
+                             path=p + ".answers")
+        mboxes = q.get("answer_boxes", [])
+        if members and (not isinstance(mboxes, list) or len(mboxes) != len(members)):
+            raise TruthError(f"expected {len(members)} boxes, one per answer", file=tfile,
+                             path=p + ".answer_boxes")
+        mb = _boxes(mboxes, len(members), tfile, p + ".answer_boxes") if members else None
         queries.append(QueryTruth(index=i, instruction=str(_get(q, "instruction", tfile, p)),
                                   answer=ans, answer_box=tuple(float(c) for c in ab),  # type: ignore[arg-type]
-                                  tags=tuple(q.get("tags", [])), event=ev))
+                                  tags=tuple(q.get("tags", [])), event=ev,
+                                  answers=tuple(members),
+                                  answer_boxes=() if mb is None else tuple(
+                                      (float(b[0]), float(b[1]), float(b[2]), float(b[3]))
+                                      for b in mb)))
     return SceneTruth(fps=fps, size=(int(size[0]), int(size[1])), n_frames=n, objects=objects,
                       events=tuple(events), queries=tuple(queries), path=tfile,
                       extra={k: v for k, v in t.items() if k not in

@@ -226,6 +226,9 @@ def truth_dict(world: World) -> dict[str, Any]:
         if q.answer is not None:
             qd["answer_box"] = [_r(v) for v in world.answer_box(q.answer, F - 1)]
             qd["answer_carrier"] = world.carrier_id(q.answer, F - 1)
+        if q.answers:  # a plural request: every object it asks for, with its answer box
+            qd["answers"] = list(q.answers)
+            qd["answer_boxes"] = [[_r(v) for v in world.answer_box(a, F - 1)] for a in q.answers]
         queries.append(qd)
     hands = []
     W, H = sc.size

@@ -141,11 +141,14 @@ class Action:
 
 @dataclass(frozen=True, slots=True)
 class QuerySpec:
-    """An instruction with its evaluation-only ``answer`` id and ``tags``."""
+    """An instruction with its evaluation-only ``answer`` id and ``tags``; a plural request
+    ("all the cups I poured into") has ``answers``, the ids of every object it asks for
+    (``answer`` is then one of them), empty for a singular one."""
 
     instruction: str
     answer: str | None
     tags: tuple[str, ...]
+    answers: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -415,7 +418,14 @@ def _validate(data: Any, fname: str) -> Script:
         for a_, b_ in _TAG_PAIRS:
             if a_ in tags and b_ in tags:
                 raise err(f"queries[{i}].tags", f"{a_} and {b_} exclude each other")
-        queries.append(QuerySpec(instruction=q["instruction"], answer=ans, tags=tags))
+        answers = tuple(q.get("answers", ()))
+        for j, a in enumerate(answers):
+            if a not in by_id:
+                raise err(f"queries[{i}].answers[{j}]", f"unknown object id {a!r}")
+        if answers and ans is not None and ans not in answers:
+            raise err(f"queries[{i}].answer", f"{ans!r} is not one of its answers")
+        queries.append(QuerySpec(instruction=q["instruction"], answer=ans, tags=tags,
+                                 answers=answers))
 
     return Script(format=FORMAT, name=str(data.get("name", Path(fname).stem)), fps=fps,
                   size=(W, H), duration=duration, seed=int(data["seed"]),

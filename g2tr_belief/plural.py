@@ -1,0 +1,266 @@
+"""Several objects a query: the answer set of a plural request ("all the cups I poured into",
+"the two cloths I dropped", "everything I put in the box").
+
+The singular posterior (:mod:`.posterior`) holds that exactly one object is wanted and one
+segment is the event. A plural request asks for every object that fits, so here each track ``j``
+has its own **membership** ``m_j`` ("it did the event and fits the words"), and memberships are
+taken as independent given the evidence (the factored model)::
+
+    p(m_j) = fit(j) * took_part(j)
+    fit(j) = p(class word | j) * prod_c p(colour c | j) * p(holds ref | j)
+    took_part(j) = 1 - prod_s (1 - pi_s * p(j plays the role in s) * partner_fit(s, j))
+    odds(pi_s) = odds(event_prior) * verb_lik(s) / other_shape * time_lr(s)
+    time_lr(s) = recall * g(s) + (1 - recall)
+
+``fit`` reads the same word evidence as the identity belief (:mod:`.identity`: the share of a
+track's detections naming the class word, its colour shares; a word with no evidence on the track
+is ``unknown``); ``pi_s`` is the probability that segment ``s`` is one of the asked events: its
+shape's likelihood under the verb (:func:`~g2tr_belief.interaction.verb_likelihood`) against
+``other_shape`` (what another action makes of a shape: the verb table's ``mid``), and the time
+answers. A localizer asked for every such event lists each one with probability ``recall`` (one
+minus its card's outlier rate), so an event that no answer points at loses a factor
+``1 - recall``, not its membership; ``g(s)`` is the density of the best answer near ``s``'s padded
+span over the uniform density of an answer about any other moment. ``partner_fit`` is how well the
+event's other participant fits a ``partner`` relation ("in *the box*").
+
+The answer set is the most probable set under independent membership: for ``count == "all"``
+every track with ``m_j > 0.5`` (the single most probable one when none is: the request presumes
+one), with ``p(set) = prod_{j in S} m_j prod_{j not in S} (1 - m_j)`` (divided by
+``1 - prod_j (1 - m_j)`` when the empty set was ruled out): the probability that the wanted objects
+are exactly these. For a count ``k`` the ``k`` most probable tracks, with ``p(set)`` the
+probability that they are exactly the members given that there are ``k``:
+``prod_S m prod_{not S} (1 - m) / e_k``, ``e_k`` the sum of that product over all sets of ``k``.
+Tracks that are fragments of one object (seen frames apart, answer boxes coinciding) are one
+member, with ``m = 1 - prod (1 - m_fragment)``. Each member's box is its most probable carrier's
+box at the answer frame (containment: a ball in the box answers with the box's box).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .containment import GONE, HolderBelief, carrier_distribution
+from .geometry import box_iou
+from .history import TrackView
+from .identity import IdentityParams, _word_p
+from .interaction import Segment, role_distribution, verb_likelihood
+from .likelihoods import EventTimeCard
+from .posterior import PosteriorParams, _contains_loglik, _words_match
+from .query import ALL, Query
+from .verbs import VerbTable
+
+__all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "time_lr"]
+
+
+@dataclass(frozen=True, slots=True)
+class PluralParams:
+    """Priors of the membership model (probabilities, likelihoods; see the module docstring)."""
+
+    event_prior: float = 0.5  # p(a segment of the tracks is one of the asked events)
+    other_shape: float = 0.5  # likelihood of a segment's shape under another action (table 'mid')
+    unknown: float = 0.5  # fit of a word to a track with no evidence for or against it
+    partner_floor: float = 0.05  # least partner fit (the partner misread)
+    threshold: float = 0.5  # membership above this is in the "all" set (the MAP under independence)
+    same_object_frames: int = 2  # fragments of one object share at most this many seen frames
+
+    def __post_init__(self) -> None:
+        for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold"):
+            v = getattr(self, name)
+            if not 0.0 < v < 1.0:
+                raise ValueError(f"PluralParams.{name}: {v} is not in (0, 1)")
+
+
+@dataclass(frozen=True, slots=True)
+class Member:
+    """One object of the answer set: ``id`` (``"t<track>"``), membership ``p``, its ``box`` at the
+    answer frame (``None`` when its carrier left the view) and that ``carrier``."""
+
+    id: str
+    p: float
+    box: tuple[float, float, float, float] | None
+    carrier: str | None
+
+    def to_dict(self) -> dict[str, object]:
+        return {"id": self.id, "box": None if self.box is None else list(self.box), "p": self.p}
+
+
+@dataclass(frozen=True, slots=True)
+class AnswerSet:
+    """The most probable set of objects of a plural request.
+
+    Attributes
+    ----------
+    count : the request's ``Query.count`` (``"all"`` or ``k``).
+    members : the set, most probable member first.
+    p : probability that the wanted objects are exactly ``members`` (module docstring).
+    membership : track id -> ``m_j`` for every track (fragments not merged).
+    """
+
+    count: int | str
+    members: tuple[Member, ...]
+    p: float
+    membership: Mapping[int, float]
+
+    def to_dicts(self) -> list[dict[str, object]]:
+        """The ``answers`` list of ``g2tr ground --json``."""
+        return [m.to_dict() for m in self.members]
+
+
+def time_lr(seg: Segment, answers: Sequence[tuple[float, EventTimeCard]], fps: float,
+            n_frames: int, pad_s: float) -> float:
+    """``recall * g(s) + (1 - recall)`` (module docstring); 1 without answers. ``g(s)``: the best
+    answer's Gaussian density averaged over the segment's frames padded by ``pad_s``, over the
+    uniform density ``1 / n_frames`` of an answer about another moment."""
+    if not answers:
+        return 1.0
+    pad = int(round(pad_s * fps))
+    frames = np.arange(max(seg.start - pad, 0), min(seg.end + pad, n_frames - 1) + 1,
+                       dtype=np.float64)
+    if len(frames) == 0:
+        return 1.0
+    best, recall = 0.0, 0.0
+    for seconds, card in answers:
+        sd = max(card.sigma_s * fps, 1e-6)
+        dens = np.exp(-0.5 * ((frames - seconds * fps) / sd) ** 2) / (sd * math.sqrt(2 * math.pi))
+        best = max(best, float(dens.mean()) * n_frames)
+        recall = max(recall, 1.0 - card.outlier_p)
+    return recall * best + (1.0 - recall)
+
+
+def _fit(tv: TrackView, query: Query, pp: PluralParams, ip: IdentityParams) -> float:
+    """``p(the track fits the request's words)``: class word and colours."""
+    f = 1.0
+    if query.object_class:
+        w = _word_p(tv, query, ip)
+        f *= pp.unknown if w is None else w
+    for c in query.attributes:
+        if c in ("left", "right", "top", "bottom", "dirty", "big", "small", "large"):
+            continue
+        f *= tv.colors.get(c, 0.0) if tv.colors else pp.unknown
+    return f
+
+
+def _other_fit(seg: Segment, j: int, query: Query, ref: str, by_id: Mapping[int, TrackView],
+               pp: PluralParams) -> float:
+    """How well the other participant of ``seg`` (for track ``j`` in the asked role) fits
+    ``ref``: the partners' fits weighted by their mass when ``j`` is the acted-on track, the
+    acted-on track's fit when ``j`` is a partner."""
+    if j == seg.track:
+        v = sum(q * _words_match(by_id[k], ref) for k, q in seg.partners.items() if k in by_id)
+    else:
+        v = _words_match(by_id[seg.track], ref) if seg.track in by_id else 0.0
+    return max(min(v, 1.0), pp.partner_floor)
+
+
+def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
+               holders: Mapping[int, HolderBelief],
+               time_answers: Sequence[tuple[float, EventTimeCard]], fps: float, n_frames: int,
+               params: PluralParams | None = None, posterior: PosteriorParams | None = None,
+               table: VerbTable | None = None) -> dict[int, float]:
+    """``m_j`` for every track (module docstring): track id -> probability in [0, 1]."""
+    pp = params or PluralParams()
+    post = posterior or PosteriorParams()
+    ip = IdentityParams()
+    by_id = {tv.id: tv for tv in tracks}
+    fit = {tv.id: _fit(tv, query, pp, ip) for tv in tracks}
+    for rel in query.relations:
+        if rel.kind == "contains" and isinstance(rel.ref, str) and tracks:
+            ll = _contains_loglik(rel.ref, tracks, holders, p=post, table=table)
+            for tv, v in zip(tracks, ll, strict=True):
+                fit[tv.id] *= min(1.0, math.exp(float(v)))
+    if query.verb is None:
+        return fit
+    partners = [r.ref for r in query.relations if r.kind == "partner" and isinstance(r.ref, str)]
+    prior = pp.event_prior / (1.0 - pp.event_prior)
+    miss = {tv.id: 1.0 for tv in tracks}  # prod_s (1 - pi_s r_s(j) partner_fit)
+    for s in segs:
+        odds = prior * verb_likelihood(s, query.verb, table=table) / pp.other_shape * \
+            time_lr(s, time_answers, fps, n_frames, post.pad_s)
+        pi = odds / (1.0 + odds)
+        for j, r in role_distribution(s, query.verb, query.role, table=table).items():
+            if j not in miss or r <= 0:
+                continue
+            q = pi * r
+            for ref in partners:
+                q *= _other_fit(s, j, query, ref, by_id, pp)
+            miss[j] *= 1.0 - min(q, 1.0)
+    return {k: fit[k] * (1.0 - miss[k]) for k in fit}
+
+
+def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ...] | None],
+                     by_id: Mapping[int, TrackView], pp: PluralParams, same_iou: float
+                     ) -> dict[int, tuple[float, list[int]]]:
+    """Fragments of one object as one: tracks whose answer boxes coincide and whose seen frames
+    (almost) never coincide. Representative id -> (merged membership, its tracks)."""
+    order = sorted(m, key=lambda k: -m[k])
+    groups: list[list[int]] = []
+    for k in order:
+        for g in groups:
+            b0, bk = boxes.get(g[0]), boxes.get(k)
+            if b0 is None or bk is None or box_iou(b0, bk) < same_iou:
+                continue
+            seen_k = set(np.asarray(by_id[k].seen_frames).tolist())
+            if all(len(seen_k & set(np.asarray(by_id[x].seen_frames).tolist()))
+                   <= pp.same_object_frames for x in g):
+                g.append(k)
+                break
+        else:
+            groups.append([k])
+    return {g[0]: (1.0 - math.prod(1.0 - m[k] for k in g), g) for g in groups}
+
+
+def _exactly_k(ps: Sequence[float], k: int) -> float:
+    """``e_k``: the probability that exactly ``k`` of independent events with probabilities
+    ``ps`` happen (a dynamic programme over the events)."""
+    e = np.zeros(k + 1)
+    e[0] = 1.0
+    for p in ps:
+        e[1:] = e[1:] * (1.0 - p) + e[:-1] * p
+        e[0] *= 1.0 - p
+    return float(e[k])
+
+
+def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackView],
+               holders: Mapping[int, HolderBelief], frame: int,
+               parts: Mapping[int, int] | None = None, params: PluralParams | None = None,
+               same_box_iou: float = 0.9) -> AnswerSet:
+    """The most probable set for ``count`` from the memberships ``m`` (module docstring)."""
+    pp = params or PluralParams()
+    by_id = {tv.id: tv for tv in tracks}
+    cache: dict[int, dict[int | str, float]] = {}
+    boxes: dict[int, tuple[float, float, float, float] | None] = {}
+    carriers: dict[int, int | str] = {}
+    for k in m:
+        cd = carrier_distribution(k, holders, cache)
+        c = max(cd, key=lambda x: cd[x])
+        if parts and isinstance(c, int) and c in parts:
+            c = parts[c]  # a part of a larger object seen whole: the whole answers
+        carriers[k] = c
+        cb = by_id[c].box_at(frame) if isinstance(c, int) and c in by_id else None
+        boxes[k] = None if cb is None else (float(cb[0]), float(cb[1]), float(cb[2]),
+                                            float(cb[3]))
+    merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou)
+    ranked = sorted(merged, key=lambda k: -merged[k][0])
+    ps = {k: min(max(merged[k][0], 0.0), 1.0) for k in ranked}
+    if count == ALL:
+        chosen = [k for k in ranked if ps[k] > pp.threshold] or ranked[:1]
+    else:
+        chosen = ranked[:int(count)]
+    inside = set(chosen)
+    joint = math.prod(ps[k] if k in inside else 1.0 - ps[k] for k in ranked)
+    if count == ALL:
+        nonempty = 1.0 - math.prod(1.0 - ps[k] for k in ranked)
+        forced = not any(ps[k] > pp.threshold for k in ranked)
+        p_set = joint / nonempty if forced and nonempty > 0 else joint
+    else:
+        ek = _exactly_k([ps[k] for k in ranked], len(chosen))
+        p_set = joint / ek if ek > 0 else 0.0
+    members = tuple(Member(id=f"t{k}", p=ps[k], box=boxes[k],
+                           carrier=None if carriers[k] == GONE else f"t{carriers[k]}")
+                    for k in chosen)
+    return AnswerSet(count=count, members=members, p=float(min(p_set, 1.0)),
+                     membership=dict(m))
