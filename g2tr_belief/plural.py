@@ -39,12 +39,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .containment import GONE, HolderBelief, carrier_distribution
-from .geometry import box_iou
+from .geometry import box_gap, box_iou, overlap_fraction
 from .history import TrackView
 from .identity import IdentityParams, _word_p
 from .interaction import Segment, role_distribution, verb_likelihood
@@ -53,7 +53,8 @@ from .posterior import PosteriorParams, _contains_loglik, _words_match
 from .query import ALL, Query
 from .verbs import VerbTable
 
-__all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "time_lr"]
+__all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "time_lr",
+           "visited"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +67,9 @@ class PluralParams:
     partner_floor: float = 0.05  # least partner fit (the partner misread)
     threshold: float = 0.5  # membership above this is in the "all" set (the MAP under independence)
     same_object_frames: int = 2  # fragments of one object share at most this many seen frames
+    beside_sizes: float = 0.4  # gap, in the mover's sizes, at which it stands beside another
+    dwell_s: float = 1.0  # s: dwell beside an object that makes a stop there likely (1 - 1/e)
+    on_top_share: float = 0.6  # share of a stacked object's end box lying on what it was put on
 
     def __post_init__(self) -> None:
         for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold"):
@@ -176,19 +180,145 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
         return fit
     partners = [r.ref for r in query.relations if r.kind == "partner" and isinstance(r.ref, str)]
     prior = pp.event_prior / (1.0 - pp.event_prior)
-    miss = {tv.id: 1.0 for tv in tracks}  # prod_s (1 - pi_s r_s(j) partner_fit)
+    # (track, chance that it took part in the asked role, span) for every segment
+    chances: dict[int, list[tuple[float, int, int]]] = {tv.id: [] for tv in tracks}
     for s in segs:
-        odds = prior * verb_likelihood(s, query.verb, table=table) / pp.other_shape * \
+        s = _on_top(s, by_id, pp) if query.verb == "stack" else s
+        roles = _roles(s, query, by_id, fps, pp, table)
+        shaped = s
+        if query.role == "target" and s.partner_kind == "beside" and \
+                sum(1 for k, v in roles.items() if k != s.track and v > 0.5) >= 2:
+            # a mover that stopped beside two or more objects made that many trips there and
+            # back (a bottle poured into two cups in one motion): its back and forth is not a rub
+            shaped = replace(shaped, reversals=0)
+        odds = prior * verb_likelihood(shaped, query.verb, table=table) / pp.other_shape * \
             time_lr(s, time_answers, fps, n_frames, post.pad_s)
         pi = odds / (1.0 + odds)
-        for j, r in role_distribution(s, query.verb, query.role, table=table).items():
-            if j not in miss or r <= 0:
+        for j, r in roles.items():
+            if j not in chances or r <= 0:
                 continue
             q = pi * r
             for ref in partners:
                 q *= _other_fit(s, j, query, ref, by_id, pp)
-            miss[j] *= 1.0 - min(q, 1.0)
-    return {k: fit[k] * (1.0 - miss[k]) for k in fit}
+            chances[j].append((min(q, 1.0), s.start, s.end))
+    for j, (q, at) in _held(query, holders, by_id, partners, pp).items():
+        if j in chances:
+            chances[j].append((q, at, at))
+    return {k: fit[k] * _took_part(chances[k], int(round(post.same_track_event_s * fps)))
+            for k in fit}
+
+
+#: Verbs whose event leaves one object inside or under another, and the role the held one plays.
+_HOLDING = {"put_in": "object", "cover": "target"}
+
+
+def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int, TrackView],
+          partners: Sequence[str], pp: PluralParams) -> dict[int, tuple[float, int]]:
+    """Containment as evidence of a holding event (put in, covered): track -> (chance, frame it
+    was last seen). The held object of "everything I put in the box" is inside a holder that
+    fits the partner words at the end (``p(holder = k)`` summed over ``k``, weighted by the fit);
+    the holder of "the boxes I put the balls in" holds something (``1 - prod_i (1 - p(holder of
+    i = j))``). A track whose sightings stopped before the event left only this evidence."""
+    held_role = _HOLDING.get(query.verb or "")
+    if held_role is None:
+        return {}
+
+    def pf(k: int) -> float:
+        f = 1.0
+        for ref in partners:
+            f *= max(min(_words_match(by_id[k], ref), 1.0), pp.partner_floor) if k in by_id \
+                else pp.partner_floor
+        return f
+
+    out: dict[int, tuple[float, int]] = {}
+    holding: dict[int, tuple[float, int]] = {}
+    for j, hb in holders.items():
+        for h in hb.hypotheses:
+            if h.kind != "in" or not isinstance(h.holder, int) or h.holder == j:
+                continue
+            k = h.holder
+            if query.role == held_role:
+                q0, _ = out.get(j, (0.0, hb.since))
+                out[j] = (q0 + h.p * pf(k), hb.since)
+            else:
+                q0, at = holding.get(k, (0.0, hb.since))
+                holding[k] = (1.0 - (1.0 - q0) * (1.0 - h.p * pf(j)), min(at, hb.since))
+    res = out if query.role == held_role else holding
+    return {k: (min(q, 1.0), at) for k, (q, at) in res.items()}
+
+
+def _on_top(seg: Segment, by_id: Mapping[int, TrackView], pp: PluralParams) -> Segment:
+    """``seg`` read as ending on top of the object under most of its end box, when at least
+    ``on_top_share`` of that box lies on one other object (a sponge set on a notebook covers
+    little of the notebook, so the segment's own test, the share of the partner covered, misses
+    it); ``seg`` itself otherwise."""
+    tv = by_id.get(seg.track)
+    end = tv.box_at(seg.end) if tv is not None else None
+    if end is None or seg.kind != "move" or seg.partner_kind in ("under", "covered"):
+        return seg
+    best, share = None, 0.0
+    for k, other in by_id.items():
+        ob = other.box_at(seg.end) if k != seg.track else None
+        if ob is not None and overlap_fraction(end, ob) > share:
+            best, share = k, overlap_fraction(end, ob)
+    if best is None or share < pp.on_top_share:
+        return seg
+    return replace(seg, partners={best: 1.0}, partner_kind="under")
+
+
+def _took_part(chances: Sequence[tuple[float, int, int]], gap: int) -> float:
+    """``1 - prod_e (1 - max_{s in e} q_s)``: segments of one track whose spans overlap or lie
+    within ``gap`` frames are one event (a carry and the appearance at its end), so they count
+    once, with their best chance; distinct events count independently."""
+    miss, group_q, group_end = 1.0, 0.0, -10**9
+    for q, a, b in sorted(chances, key=lambda c: c[1]):
+        if a - group_end > gap:
+            miss *= 1.0 - group_q
+            group_q, group_end = 0.0, b
+        group_q, group_end = max(group_q, q), max(group_end, b)
+    return 1.0 - miss * (1.0 - group_q)
+
+
+def _roles(seg: Segment, query: Query, by_id: Mapping[int, TrackView], fps: float,
+           pp: PluralParams, table: VerbTable | None) -> dict[int, float]:
+    """Which tracks play the asked role in ``seg``, each with its own chance (not a share: a
+    bottle carried to two cups in one motion poured into both). For a receiver beside the path
+    (``partner_kind`` ``"beside"``, the target role) the chance is :func:`visited`'s; otherwise
+    the role distribution's (:func:`~g2tr_belief.interaction.role_distribution`)."""
+    roles = role_distribution(seg, query.verb, query.role, table=table)
+    if query.role != "target" or seg.partner_kind != "beside" or not seg.partners:
+        return roles
+    out = visited(seg, by_id, fps, pp)
+    out[seg.track] = roles.get(seg.track, 0.0)
+    return out
+
+
+def visited(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
+            pp: PluralParams) -> dict[int, float]:
+    """Track id -> chance that the moving track of ``seg`` stopped beside it: ``1 -
+    exp(-n / (dwell_s fps))`` with ``n`` the frames of the segment at which the mover, away from
+    where it started by more than its size, was within ``beside_sizes`` of its size of the
+    other's box."""
+    tv = by_id.get(seg.track)
+    if tv is None:
+        return {}
+    frames = [int(f) for f in np.asarray(tv.seen_frames) if seg.start <= f <= seg.end]
+    b0 = tv.box_at(seg.start)
+    if not frames or b0 is None:
+        return {}
+    c0 = np.array([(b0[0] + b0[2]) / 2, (b0[1] + b0[3]) / 2])
+    size = max(seg.size, 1.0)
+    n: dict[int, int] = {}
+    for f in frames:
+        b = tv.box_at(f)
+        if b is None or np.hypot(*(np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2]) - c0)) \
+                <= size:
+            continue
+        for k, other in by_id.items():
+            ob = other.box_at(f) if k != seg.track else None
+            if ob is not None and box_gap(b, ob) <= pp.beside_sizes * size:
+                n[k] = n.get(k, 0) + 1
+    return {k: 1.0 - math.exp(-c / max(pp.dwell_s * fps, 1e-9)) for k, c in n.items()}
 
 
 def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ...] | None],

@@ -100,7 +100,8 @@ def oracle_records(truth: SceneTruth, query_index: int, *, query: Query | None =
               extra={STEP: "parse"}),
         *(EventTime(source=SOURCE, question=tq, seconds=round(e.seconds, 6), confidence=1.0,
                     extra={STEP: "event"})
-          for e in (plural_events(truth, qt, q) if q.count is not None else [qe])),
+          for e in ([e for _, e in plural_events(truth, qt, q)] if q.count is not None
+                    else [qe])),
         ClassAnswer(source=SOURCE, question=f"Which object: {qt.instruction}?", label=ans.cls,
                     confidence=1.0, extra={STEP: "class"}),
     ]

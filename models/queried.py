@@ -103,17 +103,18 @@ def queried_event(truth: SceneTruth, qt: QueryTruth, query: Query | None = None)
 
 
 def plural_events(truth: SceneTruth, qt: QueryTruth, query: Query | None = None
-                  ) -> list[QueriedEvent]:
-    """The events a plural request is about: the queried event of each of its ``answers`` (the
-    first answer's first), each event once; the query's own event when it has no ``answers``."""
+                  ) -> list[tuple[str, QueriedEvent]]:
+    """The events a plural request is about: ``(member, its queried event)`` for each of its
+    ``answers`` (the first answer's first), each event once; the query's own event when it has
+    no ``answers``."""
     q = query if query is not None else parse_instruction(qt.instruction)
     members = list(qt.answers) or [qt.answer]
     if qt.answer in members:
         members.remove(qt.answer)
-    out: list[QueriedEvent] = []
+    out: list[tuple[str, QueriedEvent]] = []
     for m in [qt.answer, *members]:
         qe = queried_event(truth, replace(qt, answer=m, event=qt.event if m == qt.answer
                                           else None), q)
-        if qe.event is None or all(o.event is not qe.event for o in out):
-            out.append(qe)
+        if qe.event is None or all(o.event is not qe.event for _, o in out):
+            out.append((m, qe))
     return out

@@ -572,7 +572,7 @@ class _Sim:
             # a plural request: the localizer lists every such event, each time with the noise
             # of its card (one answer per event of the other members; the reply's latency is
             # the first answer's)
-            for qe in plural_events(self.t, self.qt, self.q)[1:]:
+            for _, qe in plural_events(self.t, self.qt, self.q)[1:]:
                 km = self.localize(qe)
                 self.emit(EventTime(source=ec.source, question=tq, seconds=float(km),
                                     latency_s=0.0,

@@ -45,7 +45,8 @@ import numpy as np
 from .script import ScriptError, load_script
 from .world import World, simulate
 
-__all__ = ["generate", "CLASSES", "COLOURS", "PAPER_COUNTS", "query_tags", "main"]
+__all__ = ["generate", "generate_plural", "plural_noun", "CLASSES", "COLOURS", "PAPER_COUNTS",
+           "query_tags", "main"]
 
 W, H, FPS = 640, 480, 10
 
@@ -778,3 +779,257 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# ------------------------------------------------------------------------------------------
+# Plural requests: several objects a query
+# ------------------------------------------------------------------------------------------
+
+#: Verbs a plural scene repeats on its members (``None``: members by class alone, "all the cups").
+PLURAL_VERBS: tuple[str | None, ...] = ("pour", "put_in", "move", "drop", "push", "pick_place",
+                                        "wipe", "cover", "stack", None)
+_PLURAL_WEIGHTS = (1.4, 1.4, 1.0, 0.8, 0.6, 0.6, 0.8, 0.8, 0.6, 0.8)
+#: What a plural phrase's verb covers: "the cups I moved" includes those pushed, dropped or
+#: picked up and put down (a person calls all of them moved); every other verb only itself.
+_PLURAL_COVERS = {"move": frozenset({"move", "push", "pick_place", "drop"})}
+_MOVE_FAMILY = frozenset({"move", "push", "pick_place", "drop", "swap"})
+_SMALL = ("ball", "cube", "apple", "lemon", "medicine", "marker", "sponge")
+
+
+def plural_noun(cls: str) -> str:
+    """The plural of a class word ("cup" -> "cups", "box" -> "boxes")."""
+    return cls + "es" if cls.endswith(("s", "x", "ch", "sh")) else cls + "s"
+
+
+@dataclass(frozen=True)
+class _PluralDesc:
+    """A plural description: the class noun (``None``: any object), what follows it
+    ("I poured into"; empty for the class alone) and the objects it fits in the world."""
+
+    noun: str | None
+    rest: str
+    members: frozenset[int]
+
+
+def _plural_descs(f: _Facts, rng: np.random.Generator) -> list[_PluralDesc]:
+    """Every plural description of the world with two or more members: the objects of a class,
+    and the objects (of a class, or any) that played one role in events one phrase names."""
+    out: list[_PluralDesc] = []
+    for cls in sorted(set(f.cls)):
+        m = frozenset(j for j in range(f.n) if f.cls[j] == cls)
+        if len(m) >= 2:
+            out.append(_PluralDesc(cls, "", m))
+    ev = f.events
+    seen: set[tuple[str, frozenset[int]]] = set()
+    for e in ev:
+        verb = e[0]
+        if verb == "swap":
+            continue
+        for role in ("object", "target"):
+            i = e[1] if role == "object" else e[2]
+            other = e[2] if role == "object" else e[1]
+            if i is None:
+                continue
+            rt = _role_text(f, verb, role, other, rng)
+            if rt is None:
+                continue
+            text, names_other = rt
+            covers = _PLURAL_COVERS.get(verb, frozenset({verb}))
+            doers: frozenset[int] = frozenset(
+                x for x, y in ((q[1], q[2]) if role == "object" else (q[2], q[1])
+                               for q in ev if q[0] in covers)
+                if x is not None and (not names_other or y == other))
+            if (text, doers) in seen:
+                continue
+            seen.add((text, doers))
+            if len(doers) >= 2:
+                out.append(_PluralDesc(None, f"I {text}", doers))
+            for cls in sorted({f.cls[x] for x in doers}):
+                m = frozenset(x for x in doers if f.cls[x] == cls)
+                if len(m) >= 2:
+                    out.append(_PluralDesc(cls, f"I {text}", m))
+    return out
+
+
+def _plural_phrase(d: _PluralDesc, rng: np.random.Generator) -> tuple[str, int | str]:
+    """The request's words for ``d`` and the count they ask for (``"all"`` or the number)."""
+    n = len(d.members)
+    num = {2: "two", 3: "three", 4: "four"}.get(n)
+    rest = f" {d.rest}" if d.rest else ""
+    forms: list[tuple[str, int | str]]
+    if d.noun is not None:
+        sg, pl = d.noun, plural_noun(d.noun)
+        forms = [(f"all the {pl}{rest}", "all"), (f"the {pl}{rest}", "all"),
+                 (f"all of the {pl}{rest}", "all"), (f"every {sg}{rest}", "all"),
+                 (f"each {sg}{rest}", "all")]
+        if n == 2:
+            forms += [(f"both {pl}{rest}", 2), (f"the two {pl}{rest}", 2),
+                      (f"both of the {pl}{rest}", 2)]
+        elif num:
+            forms += [(f"the {num} {pl}{rest}", n), (f"all {num} {pl}{rest}", n)]
+    else:
+        forms = [(f"everything{rest}", "all"), (f"all the things{rest}", "all"),
+                 (f"all the objects{rest}", "all"), (f"the things{rest}", "all")]
+        if num:
+            forms += [(f"the {num} things{rest}", n), (f"the {num} objects{rest}", n)]
+        if n == 2:
+            forms.append((f"both things{rest}", 2))
+    return forms[int(rng.integers(len(forms)))]
+
+
+def _plural_instruction(phrase: str, rng: np.random.Generator) -> str:
+    if phrase.startswith("the ") and rng.random() < 0.25:
+        return f"Where are {phrase}?"
+    imp = str(rng.choice(_IMPERATIVES))
+    if imp.startswith("Could"):
+        return f"{imp} {phrase}?"
+    if rng.random() < 0.15 and not imp.startswith("Please"):
+        return f"{imp} {phrase}, please"
+    return f"{imp} {phrase}"
+
+
+def _forced(g: _Gen, verb: str, want: Any, tries: int = 60) -> dict[str, Any] | None:
+    """A proposal of ``verb`` for which ``want(action)`` holds (``None`` after ``tries``)."""
+    for _ in range(tries):
+        a = g.propose(verb)
+        if a is not None and want(a):
+            return a
+    return None
+
+
+def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None:
+    """A scene whose actions repeat one verb on two or three objects (the members of a plural
+    request), with objects of their class left alone and up to two other actions. The other
+    actions never touch a member (a member taken out of the box again would make "everything I
+    put in the box" ambiguous), never do the members' verb to an object of their class, and
+    beside a verb of moving
+    (move, push, pick_place, drop) none of them moves anything (a push beside "the things I
+    dropped"): a track's shape cannot tell those apart, only an answer's time could."""
+    g = _Gen(rng)
+    verb = PLURAL_VERBS[int(rng.choice(len(PLURAL_VERBS),
+                                       p=np.array(_PLURAL_WEIGHTS) / sum(_PLURAL_WEIGHTS)))]
+    k = 2 if rng.random() < 0.7 else 3
+    extra_same = rng.random() < 0.6  # one more object of the members' class, left alone
+    if verb == "pour":
+        g.add_object(str(rng.choice(["bottle", "can"])))
+        cls = str(rng.choice(["cup", "bowl"]))
+    elif verb == "put_in":
+        g.add_object(str(rng.choice(["box", "bowl"])))
+        cls = str(rng.choice(["ball", "cube", "apple", "lemon", "medicine"]))
+    elif verb == "cover":
+        for _ in range(k):
+            g.add_object("cup")
+        cls = str(rng.choice(["ball", "cube", "lemon", "apple"]))
+    elif verb == "stack":
+        for _ in range(k):
+            g.add_object(str(rng.choice(sorted(_STACK_BASE))))
+        cls = str(rng.choice(["cube", "medicine", "sponge", "can"]))
+    elif verb == "wipe":
+        cls = str(rng.choice(sorted(_WIPERS)))
+    else:
+        cls = str(rng.choice([c for c in CLASSES if c not in ("box", "notebook")]))
+    members = [g.add_object(cls) for _ in range(k)]
+    if any(m is None for m in members):
+        return None
+    if extra_same:
+        g.add_object(cls)
+    while len(g.objects) < int(rng.integers(4, 8)):
+        if g.add_object(str(rng.choice(list(CLASSES)))) is None:
+            break
+    role_of = "target" if verb in ("pour", "cover") else "object"
+    todo = [str(m) for m in members]
+    n_other = int(rng.integers(0, 3))
+    plan = [verb] * k + [None] * n_other
+    rng.shuffle(plan)
+    verbs = list(_VERB_TIME)
+    actions: list[dict[str, Any]] = []
+    t = float(rng.uniform(0.5, 2.0))
+    for v in plan:
+        if v is None:
+            def other_ok(a: dict[str, Any]) -> bool:
+                touched = {a["object"], a.get("target")}
+                if touched & set(str(m) for m in members):
+                    return False  # taking a member out again would blur what was "put in"
+                same = any(x is not None and g.cls(x) == cls for x in touched)
+                if verb in _MOVE_FAMILY and a["verb"] in _MOVE_FAMILY:
+                    return False  # "the things I dropped" beside a push: told apart by time only
+                return not (same and (verb is None or a["verb"] == verb))
+            a = _forced(g, str(rng.choice(verbs)), other_ok, tries=20)
+            if a is None:
+                continue
+        elif v is not None and todo:
+            def member_ok(a: dict[str, Any]) -> bool:
+                who = a.get("target") if role_of == "target" else a["object"]
+                return who == todo[0]
+            a = _forced(g, v, member_ok)
+            if a is None:
+                return None
+            todo.pop(0)
+        else:
+            continue
+        lo, hi = _VERB_TIME[a["verb"]]
+        dur = round(float(rng.uniform(lo, hi)), 1)
+        a["start"] = round(t, 1)
+        a["end"] = round(t + dur, 1)
+        g.apply(a)
+        actions.append(a)
+        t = a["end"] + float(rng.uniform(0.4, 2.5))
+    if not actions:
+        return None
+    need = actions[-1]["end"] + 0.8
+    duration = float(np.clip(round(need + float(rng.uniform(0.5, 6.0)), 1), 6.0, 40.0))
+    if duration < need:
+        return None
+    return {"format": "g2tr-scene/1", "name": f"plural-{index:04d}", "fps": FPS, "size": [W, H],
+            "duration": duration, "seed": int(rng.integers(0, 2**31)), "objects": g.objects,
+            "actions": actions, "plural_verb": verb}
+
+
+def _pick_plural_query(world: World, verb: str | None, rng: np.random.Generator
+                       ) -> dict[str, Any] | None:
+    f = _Facts(world)
+    descs = [d for d in _plural_descs(f, rng) if (verb is None) == (d.rest == "")]
+    if not descs:
+        return None
+    d = descs[int(rng.integers(len(descs)))]
+    phrase, count = _plural_phrase(d, rng)
+    ids = [f.objs[i].id for i in sorted(d.members)]
+    tags = [query_tags(world, a, 1) for a in ids]
+    merged = ["SH", "SC" if any("SC" in t for t in tags) else "SS",
+              "PO" if any("PO" in t for t in tags) else "CO", tags[0][3]]
+    return {"instruction": _plural_instruction(phrase, rng), "answer": ids[0], "answers": ids,
+            "tags": merged, "x-count": count, "x-verb": verb or "none"}
+
+
+def generate_plural(n_pairs: int, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """Scene scripts with one plural request each ("all the cups I poured into", "the two
+    cloths I dropped", "everything I put in the box", "both cubes"), its truth the objects the
+    request's words fit in the simulated world (``answers``; ``answer`` is the first of them),
+    ``x-count`` the count its words ask for (``"all"`` or a number) and ``x-verb`` the verb the
+    scene repeats (``"none"``: members by class alone). Colour words are left
+    out: the detector streams the sources simulate name classes, not colours."""
+    if n_pairs < 0:
+        raise ValueError(f"n_pairs: must be >= 0, got {n_pairs}")
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for k in range(n_pairs):
+        for _attempt in range(400):
+            s = _plural_scene(rng, k)
+            if s is None or _signature(s) in seen:
+                continue
+            verb = s.pop("plural_verb")
+            try:
+                world = simulate(load_script(s))
+            except ScriptError:
+                continue
+            q = _pick_plural_query(world, verb, rng)
+            if q is None:
+                continue
+            s["queries"] = [q]
+            s["tags"] = sorted({a["verb"] for a in s["actions"]})
+            seen.add(_signature(s))
+            out.append(s)
+            break
+        else:
+            raise RuntimeError(f"plural pair {k}: no scene in 400 tries")
+    return out

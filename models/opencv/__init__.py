@@ -5,8 +5,15 @@ records. Nothing here reads ground truth."""
 from .colors import COLOR_NAMES, appearance, color_names
 from .hands import HandFrame, detect_hands, skin_mask
 from .objects import ObjectBlob
-from .observe import (HAND_SOURCE, OBJECT_SOURCE, Interaction, Perception, observe_clip,
-                      observe_video, to_records)
+from .observe import (
+                      HAND_SOURCE,
+                      OBJECT_SOURCE,
+                      Interaction,
+                      Perception,
+                      observe_clip,
+                      observe_video,
+                      to_records,
+)
 from .table import WoodModel, fit_wood, object_evidence, table_region, to_lab
 from .video import Clip, VideoReadError, read_video
 

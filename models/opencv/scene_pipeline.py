@@ -32,6 +32,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from g2tr_belief.geometry import box_centre, box_iou, box_size
 from g2tr_belief.observations import (
     Choice,
     Detections,
@@ -42,7 +43,6 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import Query, parse_instruction
-from g2tr_belief.geometry import box_centre, box_iou, box_size
 
 from .scene_detector import (
     HAND_SOURCE,

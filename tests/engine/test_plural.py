@@ -1,0 +1,187 @@
+"""Plural requests: the parser's count, the membership model and the answer set, with numbers
+recomputed by hand from the module's formulas (g2tr_belief/plural.py)."""
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from g2tr_belief import Belief
+from g2tr_belief.interaction import verb_likelihood
+from g2tr_belief.likelihoods import EventTimeCard
+from g2tr_belief.observations import Detections, EventTime, ObservationLog, VideoInfo
+from g2tr_belief.plural import PluralParams, _exactly_k, time_lr
+from g2tr_belief.posterior import PosteriorParams
+from g2tr_belief.query import ALL, Query, parse_count, parse_instruction
+
+# ------------------------------------------------------------------------------------------
+# The parser
+# ------------------------------------------------------------------------------------------
+PARSES = [
+    # text, count, verb, role, class, partner
+    ("Give me all the cups I poured into", ALL, "pour", "target", "cup", None),
+    ("Hand me the two cloths I dropped", 2, "drop", "object", "cloth", None),
+    ("Bring me everything I put in the box", ALL, "put_in", "object", None, "box"),
+    ("Could you fetch both green cups I moved?", 2, "move", "object", "cup", None),
+    ("Where are the boxes I put the balls in?", ALL, "put_in", "target", "box", "balls"),
+    ("Grab all of the cubes I stacked on the notebook", ALL, "stack", "object", "cube",
+     "notebook"),
+    ("Pick up the three cubes", 3, None, "object", "cube", None),
+    ("Give me each sponge I wiped the table with, please", ALL, "wipe", "object", "sponge", None),
+    ("Give me every ball I covered with a cup", ALL, "cover", "target", "ball", "cup"),
+    ("the glasses I filled", ALL, "pour", "target", "cup", None),
+    ("Get me the jars I switched around", ALL, "swap", "object", None, None),
+]
+
+
+@pytest.mark.parametrize("text,count,verb,role,cls,partner", PARSES)
+def test_rule_parser_reads_plural_requests(text, count, verb, role, cls, partner):
+    q = parse_instruction(text)
+    assert (q.count, q.verb, q.role, q.object_class) == (count, verb, role, cls)
+    refs = [r.ref for r in q.relations if r.kind == "partner"]
+    assert refs == ([] if partner is None else [partner])
+    assert q.to_dict()["count"] == count
+
+
+@pytest.mark.parametrize("text", [
+    "Give me the cup I moved", "Hand me the ball in the box", "Give me the glass",
+    "Give me the cup with the balls in it", "Where is the cactus", "Remove the cloth that I "
+    "wiped the table with", "Give me the second cup I moved", "Could you fetch the red ball?"])
+def test_singular_requests_have_no_count_and_no_count_key(text):
+    q = parse_instruction(text)
+    assert q.count is None and not q.plural
+    assert "count" not in q.to_dict()
+    assert q.temporal_question == "" or q.temporal_question.startswith("when is the ")
+
+
+def test_count_is_validated_and_changes_the_temporal_question():
+    with pytest.raises(ValueError, match="Query.count"):
+        Query("x", count=1)
+    with pytest.raises(ValueError, match="Query.count"):
+        Query("x", count="some")
+    q = Query("x", verb="pour", count=2)
+    assert q.temporal_question == ("when does each pour happen? give the exact timestamp of "
+                                   "every one")
+    assert parse_count("the ball with the cubes") is None
+    assert parse_count("Give me both") == 2
+
+
+# ------------------------------------------------------------------------------------------
+# The model's pieces
+# ------------------------------------------------------------------------------------------
+def test_exactly_k_equals_enumeration():
+    ps = [0.9, 0.2, 0.65, 0.5]
+    for k in range(5):
+        brute = sum(math.prod(p if i in s else 1 - p for i, p in enumerate(ps))
+                    for s in itertools.combinations(range(4), k))
+        assert _exactly_k(ps, k) == pytest.approx(brute, abs=1e-15)
+
+
+def test_time_lr_is_recall_times_density_ratio_plus_the_miss():
+    from g2tr_belief.interaction import Segment
+
+    seg = Segment(track=0, start=40, end=40, kind="move")
+    card = EventTimeCard(sigma_s=1.0, outlier_p=0.25)
+    # pad 0: one frame; answer at 4 s = frame 40, fps 10, sd 10 frames, 100 frames
+    g = 100 / (10 * math.sqrt(2 * math.pi))
+    assert time_lr(seg, [(4.0, card)], 10, 100, 0.0) == pytest.approx(0.75 * g + 0.25, rel=1e-12)
+    far = 0.75 * 100 * math.exp(-0.5 * 5.0 ** 2) / (10 * math.sqrt(2 * math.pi)) + 0.25
+    assert time_lr(seg, [(9.0, card), (4.0 + 5.0, card)], 10, 100, 0.0) == pytest.approx(
+        far, rel=1e-12)
+    assert time_lr(seg, [], 10, 100, 0.0) == 1.0
+
+
+# ------------------------------------------------------------------------------------------
+# A hand-built log: three cups, the left and the right ones moved down
+# ------------------------------------------------------------------------------------------
+N, FPS = 100, 10
+QUESTION = "when does each move happen? give the exact timestamp of every one"
+
+
+def _box(cx, cy, s=60.0):
+    return [cx - s / 2, cy - s / 2, cx + s / 2, cy + s / 2]
+
+
+def _ease(a, b, f, f0, f1):
+    if f <= f0:
+        return a
+    if f >= f1:
+        return b
+    u = (f - f0) / (f1 - f0)
+    return a + (b - a) * u * u * (3 - 2 * u)
+
+
+def three_cups_log(times=(3.0, 7.0)):
+    recs = []
+    for f in range(N):
+        left = _box(100, _ease(100, 300, f, 20, 40))
+        right = _box(500, _ease(100, 300, f, 60, 80))
+        boxes = np.array([left, _box(300, 100), right])
+        recs.append(Detections(source="detector", frame=f, boxes=boxes, scores=np.full(3, 0.9),
+                               labels=("cup", "cup", "cup")))
+    recs += [EventTime(source="localizer", question=QUESTION, seconds=t) for t in times]
+    return ObservationLog(video=VideoInfo(source="video", fps=FPS, size=(640, 480), n_frames=N),
+                          records=tuple(recs))
+
+
+def expected_membership(b, q):
+    """m_j from the module docstring's formulas, over the belief's own segments."""
+    pp, post = PluralParams(), PosteriorParams()
+    answers = b._evidence.time_answers(QUESTION, b.cards)
+    tracks = b.track_views()
+    chances = {tv.id: 0.0 for tv in tracks}
+    for s in b.segments(tracks):
+        odds = pp.event_prior / (1 - pp.event_prior) * verb_likelihood(s, "move") / \
+            pp.other_shape * time_lr(s, answers, FPS, N, post.pad_s)
+        chances[s.track] = max(chances[s.track], odds / (1 + odds))  # one event a track here
+    return {k: 1.0 * v for k, v in chances.items()}  # fit: every detection says "cup"
+
+
+def test_answer_set_of_a_hand_built_log():
+    b = Belief.from_log(three_cups_log())
+    post = b.posterior("Give me all the cups I moved")
+    s = post.answer_set
+    assert s is not None and s.count == ALL
+    boxes = [[round(x, 3) for x in m.box] for m in s.members]  # the filter, to 1e-5 px
+    assert sorted(boxes) == [[70.0, 270.0, 130.0, 330.0], [470.0, 270.0, 530.0, 330.0]]
+    m = expected_membership(b, post.query)
+    assert s.membership == pytest.approx(m, rel=1e-12)
+    # p(set) = prod over members m_j * prod over the rest (1 - m_j)
+    inside = {int(x.id[1:]) for x in s.members}
+    assert s.p == pytest.approx(math.prod(v if k in inside else 1 - v for k, v in m.items()),
+                                rel=1e-12)
+    d = post.to_dict()
+    assert d["answers"] == [x.to_dict() for x in s.members]
+    assert d["box"] == list(s.members[0].box) and d["p"] == s.members[0].p
+    assert d["answers_p"] == s.p
+
+
+def test_count_two_takes_the_two_most_probable_and_conditions_on_two():
+    b = Belief.from_log(three_cups_log())
+    s = b.posterior("Hand me the two cups I moved").answer_set
+    assert s is not None and s.count == 2 and len(s.members) == 2
+    m = s.membership
+    ranked = sorted(m, key=lambda k: -m[k])
+    assert {int(x.id[1:]) for x in s.members} == set(ranked[:2])
+    joint = m[ranked[0]] * m[ranked[1]] * (1 - m[ranked[2]])
+    assert s.p == pytest.approx(joint / _exactly_k(list(m.values()), 2), rel=1e-12)
+
+
+def test_a_missed_time_answer_costs_one_minus_recall_not_more():
+    # only the left cup's move is answered: the right cup's odds keep the factor 1 - recall
+    b = Belief.from_log(three_cups_log(times=(3.0,)))
+    post = b.posterior("Give me all the cups I moved")
+    m = post.answer_set.membership
+    assert m == pytest.approx(expected_membership(b, post.query), rel=1e-12)
+    right = max((k for k in m if k != min(m, key=lambda k: m[k])), key=lambda k: -m[k])
+    assert 0.3 < m[right] < 0.5  # on shape and prior alone: not above the set's threshold
+    assert [x.id for x in post.answer_set.members] == [f"t{max(m, key=lambda k: m[k])}"]
+
+
+def test_plural_by_class_alone_is_every_track_of_the_class():
+    b = Belief.from_log(three_cups_log())
+    s = b.posterior("Give me all the cups").answer_set
+    assert [x.p for x in s.members] == [1.0, 1.0, 1.0] and s.p == 1.0
+    # no track was ever called a ball: the one the request presumes has membership 0
+    assert b.posterior("Give me all the balls").answer_set.members[0].p == 0.0
