@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import checkpoint
+from .answer_set import AnswerSet
 from .appearance import FrameReader
 from .arrival import Arrival, arrivals, part_of
 from .checkpoint import CheckpointError, record_codec
@@ -43,7 +44,7 @@ from .lookalikes import resolve_holders
 from .measurements import HAND_LABELS, MeasurementBuilder, MeasurementState
 from .observations import Detections, Observation, ObservationLog, Track, VideoInfo
 from .params import BeliefParams
-from .plural import AnswerSet, answer_set, membership
+from .plural import answer_set, membership
 from .posterior import Posterior, answer_query, mix_posteriors
 from .query import Query, parse_instruction
 from .track_store import TrackStore, TrackStoreState

@@ -43,6 +43,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .answer_set import AnswerSet, Member
 from .containment import GONE, HolderBelief, carrier_distribution
 from .geometry import box_gap, box_iou, overlap_fraction
 from .history import TrackView
@@ -76,42 +77,6 @@ class PluralParams:
             v = getattr(self, name)
             if not 0.0 < v < 1.0:
                 raise ValueError(f"PluralParams.{name}: {v} is not in (0, 1)")
-
-
-@dataclass(frozen=True, slots=True)
-class Member:
-    """One object of the answer set: ``id`` (``"t<track>"``), membership ``p``, its ``box`` at the
-    answer frame (``None`` when its carrier left the view) and that ``carrier``."""
-
-    id: str
-    p: float
-    box: tuple[float, float, float, float] | None
-    carrier: str | None
-
-    def to_dict(self) -> dict[str, object]:
-        return {"id": self.id, "box": None if self.box is None else list(self.box), "p": self.p}
-
-
-@dataclass(frozen=True, slots=True)
-class AnswerSet:
-    """The most probable set of objects of a plural request.
-
-    Attributes
-    ----------
-    count : the request's ``Query.count`` (``"all"`` or ``k``).
-    members : the set, most probable member first.
-    p : probability that the wanted objects are exactly ``members`` (module docstring).
-    membership : track id -> ``m_j`` for every track (fragments not merged).
-    """
-
-    count: int | str
-    members: tuple[Member, ...]
-    p: float
-    membership: Mapping[int, float]
-
-    def to_dicts(self) -> list[dict[str, object]]:
-        """The ``answers`` list of ``g2tr ground --json``."""
-        return [m.to_dict() for m in self.members]
 
 
 def time_lr(seg: Segment, answers: Sequence[tuple[float, EventTimeCard]], fps: float,

@@ -23,12 +23,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
 
+from .answer_set import AnswerSet
 from .containment import GONE, HolderBelief, carrier_distribution
 from .event_time import interval_logmass, normalise
 from .geometry import box_area, box_gap, box_iou, iou_matrix
@@ -37,9 +37,6 @@ from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
 from .verbs import VerbTable, default_table
-
-if TYPE_CHECKING:  # plural.py reads this module's helpers
-    from .plural import AnswerSet
 
 __all__ = ["Candidate", "EventPosterior", "Posterior", "PosteriorParams", "answer_query",
            "mix_posteriors", "segment_posterior", "event_posterior", "credible_interval",
