@@ -39,8 +39,10 @@ __all__ = ["run_adaptive", "adaptive_job", "main", "SWEEP", "ROW"]
 
 
 def adaptive_job(truth: Any, ti: int, qi: int, s: int, threshold: float,
-                 budget_s: float) -> dict[str, Any]:
-    """One query of the loop with the simulated models on demand: right, p, model s, calls."""
+                 budget_s: float, query: Any = None, noise_cards: Any = None) -> dict[str, Any]:
+    """One query of the loop with the simulated models on demand: right, box, p, model s,
+    calls. ``query``: the parsed instruction (the rule parser's by default); ``noise_cards``:
+    the models' noise cards (``models/cards`` by default)."""
     from g2tr_belief.active import AdaptiveParams, ask_until
     from g2tr_belief.geometry import box_iou_inclusive
     from g2tr_belief.query import parse_instruction
@@ -49,12 +51,14 @@ def adaptive_job(truth: Any, ti: int, qi: int, s: int, threshold: float,
     from models.oracle import video_info
 
     q = truth.queries[qi]
-    query = parse_instruction(q.instruction)
-    asker = SimulatedAsker(truth, qi, np.random.default_rng([ti, qi, s, 1]), query=query)
+    query = parse_instruction(q.instruction) if query is None else query
+    kw = {} if noise_cards is None else {"cards": noise_cards}
+    asker = SimulatedAsker(truth, qi, np.random.default_rng([ti, qi, s, 1]), query=query, **kw)
     res = ask_until(asker, video_info(truth, None), query, cards=engine_cards(),
                     params=AdaptiveParams(threshold=threshold, budget_s=budget_s))
     box = res.posterior.box
     return {"right": bool(box is not None and box_iou_inclusive(box, q.answer_box) >= 0.7),
+            "box": None if box is None else [float(x) for x in box],
             "p": res.posterior.p, "model_s": res.model_s, "n_calls": len(res.calls),
             "kinds": [type(c.question).__name__ for c in res.calls]}
 

@@ -236,7 +236,9 @@ def _minimise(params: list[Any], nll: Any, iters: int = 200) -> None:
 
 
 def _bernoulli(y: Sequence[bool]) -> tuple[float, int]:
-    """The MLE of a Bernoulli probability by autograd (the sample mean, found numerically)."""
+    """The MLE of a Bernoulli probability by autograd (the sample mean, found numerically),
+    kept half an answer inside (0, 1): ``n`` answers all right (a small corpus) would otherwise
+    give a card of accuracy 1, which rules every other object out (``log 0`` in the engine)."""
     import torch
 
     if not y:
@@ -245,7 +247,8 @@ def _bernoulli(y: Sequence[bool]) -> tuple[float, int]:
     a = torch.zeros((), dtype=torch.float64, requires_grad=True)
     _minimise([a], lambda: -(yt * torch.nn.functional.logsigmoid(a) +
                              (1 - yt) * torch.nn.functional.logsigmoid(-a)).mean())
-    return float(torch.sigmoid(a.detach())), len(y)
+    n = len(y)
+    return min(max(float(torch.sigmoid(a.detach())), 0.5 / n), 1.0 - 0.5 / n), n
 
 
 def _fit_event(lab: Labelled) -> dict[str, float]:

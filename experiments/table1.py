@@ -13,6 +13,14 @@ DTVG call and RTVG's conversation, each drawn from its noise card). What each ro
   runs of *another* corpus seed (``experiments.fit_cards``).
 - ``belief-misspecified``: as ``belief``, with the derived cards made wrong: every sigma doubled,
   every accuracy 0.1 lower, every outlier rate doubled (capped at 0.95).
+- ``belief-adaptive``: the query loop of ``g2tr_belief.active`` over the simulated models
+  answering on demand (``models.ondemand.SimulatedAsker``, its own generator per query, seeded
+  ``[scene, query, seed, 1]`` as in ``experiments.adaptive``): the detector stream first, then
+  the call of largest expected gain per second, until the MAP ``p`` reaches the threshold
+  (0.9) or the budget (17 model s, 40 % of G2TR's 42.5 s) is spent (``experiments.adaptive.ROW``);
+  its model seconds are the calls it made. The budget sweep (accuracy against model seconds as
+  the budget grows) is ``experiments.adaptive``'s; ``table1_model_time.png`` puts it beside every
+  row of this table.
 - ``g2tr``, ``dtvg``, ``rtvg``: the paper's three (``experiments.methods.g2tr``).
 - ``bytetrack``, ``norfair``: G2TR's grounding, propagated to the current frame by supervision's
   ByteTrack / norfair on the dense stream instead of SAM 2 and the re-prompt
@@ -33,7 +41,8 @@ rerunning).
 
 ``python -m experiments.table1 --pairs 155 --seeds 3 --corpus-seed 0 --fit-seed 1 --json``
 (``g2tr experiment table1``) writes ``experiments/results/table1.{json,md}``,
-``table1_rows.csv``, ``table1_reliability.png`` and ``fitted_cards_seed{FIT}.json``.
+``table1_rows.csv``, ``table1_reliability.png``, ``table1_model_time.png`` and
+``fitted_cards_seed{FIT}.json`` (``--results DIR`` writes them there instead).
 """
 
 from __future__ import annotations
@@ -54,8 +63,11 @@ import numpy as np
 RESULTS = Path(__file__).resolve().parent / "results"
 TAGS = ("SH", "MH", "SS", "SC", "CO", "PO", "SI", "MI")
 BELIEFS = ("belief", "belief+dense", "belief-fitted", "belief-misspecified")
+#: The belief asking the simulated models on demand (experiments.adaptive's ROW: threshold and
+#: budget); it reads no recorded log, so it has no record filter of its own.
+ADAPTIVE = ("belief-adaptive",)
 BASELINES = ("g2tr", "dtvg", "rtvg", "bytetrack", "norfair")
-METHODS = BELIEFS + BASELINES
+METHODS = BELIEFS + ADAPTIVE + BASELINES
 #: Which records each belief row reads: the G2TR calls, or those plus the dense stream.
 DENSE = {"belief": False, "belief+dense": True, "belief-fitted": False,
          "belief-misspecified": False}
@@ -110,6 +122,16 @@ def _answers(log: Any, recs: Sequence[Any], query: Any, methods: Sequence[str],
     return out
 
 
+def _adaptive_answer(truth: Any, ti: int, qi: int, s: int, query: Any, noise_cards: Any
+                     ) -> tuple[dict[str, Any], float]:
+    """``belief-adaptive``'s answer (``box``, ``p``, ``model_s``) and its wall time, s."""
+    from experiments.adaptive import ROW, adaptive_job
+
+    t0 = time.perf_counter()
+    r = adaptive_job(truth, ti, qi, s, ROW[0], ROW[1], query=query, noise_cards=noise_cards)
+    return {"box": r["box"], "p": r["p"], "model_s": r["model_s"]}, time.perf_counter() - t0
+
+
 def _model_s(recs: Sequence[Any], m: str) -> float:
     from models.simulated import model_time_s
 
@@ -142,19 +164,25 @@ def scene_rows(truth: Any, ti: int, seeds: int, corpus_seed: int, methods: Seque
     noise_cards = load_cards(overrides=noise) if noise else None
     cfg = SimulatedConfig(dense=True, dtvg=True, rtvg=True)
     rows = []
+    logged = [m for m in methods if m not in ADAPTIVE]
     for qi, q in enumerate(truth.queries):
         query = parse(q.instruction)
         for s in range(seeds):
             rng = np.random.default_rng([ti, qi, s])
             recs = simulated_records(truth, qi, rng, cards=noise_cards, config=cfg)
             log = ObservationLog(video=video_info(truth, None), records=tuple(recs))
-            for m, (a, dt) in _answers(log, recs, query, methods, cards).items():
+            answers = _answers(log, recs, query, logged, cards)
+            if "belief-adaptive" in methods:
+                answers["belief-adaptive"] = _adaptive_answer(truth, ti, qi, s, query,
+                                                              noise_cards)
+            for m, (a, dt) in answers.items():
                 box = a.get("box")
                 iou = 0.0 if box is None else float(box_iou_inclusive(box, q.answer_box))
                 rows.append({"corpus_seed": corpus_seed, "scene": ti, "query": qi, "seed": s,
                              "method": m, "tags": " ".join(q.tags), "right": int(iou >= 0.7),
                              "p": round(float(a.get("p") or 0.0), 6), "iou": round(iou, 4),
-                             "model_s": round(_model_s(recs, m), 3),
+                             "model_s": round(float(a["model_s"]) if m in ADAPTIVE
+                                              else _model_s(recs, m), 3),
                              "time_s": round(dt, 4)})
     return rows
 
@@ -265,7 +293,7 @@ def summarize(rows: Sequence[dict[str, Any]], corpus_seed: int, fit_seed: int | 
     methods = {m: accuracy(rep, m) for m in present}
     calib: dict[str, Any] = {}
     for m in present:
-        if m not in BELIEFS:
+        if m not in BELIEFS + ADAPTIVE:
             continue
         p, ok = _arrays(rows, m, corpus_seed)
         raw = calibration(p, ok)
@@ -374,8 +402,63 @@ def run_table1(pairs: int = 155, seeds: int = 3, scheduler: str | None = "local"
                 "wall_s": round(time.perf_counter() - t0, 1), "command": cmd})
     if write:
         reliability_plot(rows, out, corpus_seed, res / "table1_reliability.png")
+        model_time_plot(out, res / "table1_model_time.png")
         _write(out, res)
     return out
+
+
+def model_time_plot(out: dict[str, Any], path: Path,
+                    adaptive_json: Path | None = None) -> None:
+    """Accuracy against model seconds per query: every row of the table, and the adaptive
+    belief's budget sweep from ``experiments.adaptive``'s JSON when it was run on the same corpus
+    (pairs, seeds, corpus seed), labelled with its command."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    src = adaptive_json or RESULTS / "adaptive.json"
+    sweep_note = "no budget sweep on this corpus"
+    if src.exists():
+        ad = json.loads(src.read_text())
+        if (ad.get("pairs"), ad.get("seeds"), ad.get("corpus_seed")) == \
+                (out["pairs"], out["seeds"], out["corpus_seed"]):
+            pts = sorted((x["model_s_per_query"], x["overall"], x["budget_s"])
+                         for x in ad["sweep"] if x["threshold"] == 0.9)
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], ".-", color="tab:blue", alpha=0.6,
+                    label="belief-adaptive, budget sweep (threshold 0.9)")
+            budgets: dict[tuple[float, float], list[str]] = {}
+            for x, y, b in pts:  # budgets that stopped at the same point share one label
+                budgets.setdefault((x, y), []).append(f"{b:g}")
+            for (x, y), bs in budgets.items():
+                ax.annotate(f"budget {', '.join(bs)} s", (x, y), textcoords="offset points",
+                            xytext=(4, -10), fontsize=6, color="tab:blue")
+            sweep_note = f"sweep: {ad['command']}"
+    marks = {"belief-adaptive": ("*", 13), "g2tr": ("^", 9), "belief": ("D", 8),
+             "belief+dense": ("D", 8)}
+    for m, r in out["methods"].items():
+        mk, ms = marks.get(m, ("o", 6))
+        ax.plot([r["model_s_per_query"]], [r["overall"]], mk, ms=ms, label=m)
+    ax.set_xlabel("model seconds per query (simulated latencies)")
+    ax.set_ylabel("accuracy, % (IoU >= 0.7)")
+    ax.set_title(f"Table 1 rows: accuracy vs model time\n{out['command']}\n{sweep_note}",
+                 fontsize=7)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the repository when it lies in it (``experiments/results/...``)."""
+    root = RESULTS.parents[1]
+    try:
+        return str(path.resolve().relative_to(root))
+    except ValueError:
+        return str(path)
 
 
 def _write(out: dict[str, Any], res: Path) -> None:
@@ -388,7 +471,7 @@ def _write(out: dict[str, Any], res: Path) -> None:
              f"corpus seed {out['fit_seed']}; {out['wall_s']} s wall on this machine, "
              f"scheduler {out['scheduler']}). Accuracy in percent (IoU >= 0.7), mean over "
              f"{out['seeds']} seeds (+- sd across seeds); model time is the simulated latency "
-             "of the model calls each method used. Rows: `experiments/results/table1_rows.csv`.",
+             f"of the model calls each method used. Rows: `{_shown(res / 'table1_rows.csv')}`.",
              "", "| method | " + " | ".join(cols) + " | model s / query | ms / query |",
              "|---" * (len(cols) + 3) + "|"]
     for m, r in out["methods"].items():
@@ -400,15 +483,21 @@ def _write(out: dict[str, Any], res: Path) -> None:
     lines.append("| G2TR (paper) | " + " | ".join(f"{pp[c]:.1f}" for c in cols) + " | 46.98 | |")
     lines.append("| DTVG (paper) | 42.15 |" + " |" * (len(cols) + 1))
     lines.append("| RTVG (paper) | 44.81 |" + " |" * (len(cols) + 1))
-    lines += ["", "Calibration of p (baselines give no confidence). Raw, and with the "
-              "temperature fitted on the other corpus seed (not in-sample):", "",
+    lines += ["", "`belief-adaptive`: the query loop over the simulated models asked on demand, "
+              "stopping at MAP p >= 0.9 or 17 model s a query (`experiments.adaptive.ROW`); "
+              "accuracy against model seconds as its budget grows, beside every row: "
+              f"`{_shown(res / 'table1_model_time.png')}` (the sweep is "
+              "`python -m experiments.adaptive`'s, drawn when it ran on this corpus).",
+              "", "Calibration of p (baselines give no confidence). Raw, and with the "
+              "temperature fitted on the other corpus seed (not in-sample; `belief-adaptive` "
+              "raw only: it is not run on the fit seed):", "",
               "| method | ECE raw | Brier raw | NLL raw | T (fitted on) | ECE | Brier | NLL | "
               "mean p right | mean p wrong |", "|---|---|---|---|---|---|---|---|---|---|"]
     for m, c in out["calibration"].items():
         lines.append(f"| {m} | {c['raw']['ece']} | {c['raw']['brier']} | {c['raw']['nll']} | "
                      f"{c['temperature']} ({c['fitted_on']}) | {c['ece']} | {c['brier']} | "
                      f"{c['nll']} | {c['mean_p_right']} | {c['mean_p_wrong']} |")
-    lines += ["", "Reliability diagram: `experiments/results/table1_reliability.png`.", "",
+    lines += ["", f"Reliability diagram: `{_shown(res / 'table1_reliability.png')}`.", "",
               "Fitted cards (`belief-fitted`): "
               f"`{out['fitted_cards']['file']}`, fitted in {out['fitted_cards']['fit_s']} s."]
     (res / "table1.md").write_text("\n".join(lines) + "\n")
@@ -430,6 +519,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--from-rows", help="remake the summary from a rows CSV (no run)")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--results", default=None,
+                    help="folder for the rows, tables and plots (default experiments/results)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     if a.from_rows:
@@ -438,7 +529,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         out = run_table1(a.pairs, a.seeds, a.scheduler, a.corpus_seed, a.parser, not a.no_write,
                          a.fit_seed, tuple(m for m in a.methods.split(",") if m),
-                         workers=a.workers)
+                         workers=a.workers, results=Path(a.results) if a.results else None)
     print(json.dumps(out) if a.json else json.dumps(out["methods"], indent=2))
     return 0
 

@@ -269,6 +269,14 @@ def test_tiny_table_has_every_row_and_reruns_the_same(tmp_path):
     assert {r["method"] for r in rows if r["corpus_seed"] == 1} == \
         {"belief", "belief+dense", "belief-fitted", "belief-misspecified"}
     assert (tmp_path / "table1_reliability.png").stat().st_size > 0
+    assert (tmp_path / "table1_model_time.png").stat().st_size > 0
+    # belief-adaptive asks on demand: its model seconds are its own calls', not the log's
+    ad = [r for r in rep if r["method"] == "belief-adaptive"]
+    g2 = [r for r in rep if r["method"] == "g2tr"]
+    assert len(ad) == len(g2) and all(r["model_s"] > 0 for r in ad)
+    assert out["methods"]["belief-adaptive"]["model_s_per_query"] == pytest.approx(
+        sum(r["model_s"] for r in ad) / len(ad), abs=0.01)
+    assert out["calibration"]["belief-adaptive"]["fitted_on"] is None
     first = (tmp_path / "table1_rows.csv").read_text()
     run_table1(pairs=2, seeds=1, scheduler=None, corpus_seed=0, fit_seed=1, progress=False,
                results=tmp_path)

@@ -74,3 +74,12 @@ def test_fitted_card_is_an_engine_card():
     assert cards.detector.clutter_per_frame == pytest.approx(0.2)
     assert "referring_accuracy" not in card["detector"]  # no data: the engine's default
     assert cards.detector.referring_accuracy == Cards().detector.referring_accuracy
+
+
+def test_bernoulli_estimate_stays_half_an_answer_inside_zero_and_one():
+    from experiments.fit_cards import _bernoulli
+
+    assert _bernoulli([True] * 8) == (1.0 - 0.5 / 8, 8)
+    assert _bernoulli([False] * 4) == (0.5 / 4, 4)
+    p, n = _bernoulli([True, True, True, False])
+    assert n == 4 and abs(p - 0.75) < 1e-6
