@@ -32,7 +32,8 @@ RESULTS = Path(__file__).resolve().parent / "results"
 #: (threshold, budget s) of the sweep; ``None`` budget: G2TR's measured model s per query.
 SWEEP: tuple[tuple[float, float | None], ...] = (
     (0.9, 6.0), (0.9, 10.0), (0.9, 17.0), (0.9, None), (0.95, None))
-#: The Table 1 row ``belief-adaptive``.
+#: The Table 1 row ``belief-adaptive``: ``experiments.methods.adaptive.DEFAULT`` (threshold 0.9,
+#: budget 17 s).
 ROW = (0.9, 17.0)
 
 __all__ = ["run_adaptive", "adaptive_job", "main", "SWEEP", "ROW"]
@@ -43,19 +44,15 @@ def adaptive_job(truth: Any, ti: int, qi: int, s: int, threshold: float,
     """One query of the loop with the simulated models on demand: right, box, p, model s,
     calls. ``query``: the parsed instruction (the rule parser's by default); ``noise_cards``:
     the models' noise cards (``models/cards`` by default)."""
-    from g2tr_belief.active import AdaptiveParams, ask_until
+    from experiments.methods.adaptive import ground_on_demand
+    from g2tr_belief.active import AdaptiveParams
     from g2tr_belief.geometry import box_iou_inclusive
     from g2tr_belief.query import parse_instruction
-    from models.engine_cards import engine_cards
-    from models.ondemand import SimulatedAsker
-    from models.oracle import video_info
 
     q = truth.queries[qi]
     query = parse_instruction(q.instruction) if query is None else query
-    kw = {} if noise_cards is None else {"cards": noise_cards}
-    asker = SimulatedAsker(truth, qi, np.random.default_rng([ti, qi, s, 1]), query=query, **kw)
-    res = ask_until(asker, video_info(truth, None), query, cards=engine_cards(),
-                    params=AdaptiveParams(threshold=threshold, budget_s=budget_s))
+    res = ground_on_demand(truth, qi, np.random.default_rng([ti, qi, s, 1]), query,
+                           AdaptiveParams(threshold=threshold, budget_s=budget_s), noise_cards)
     box = res.posterior.box
     return {"right": bool(box is not None and box_iou_inclusive(box, q.answer_box) >= 0.7),
             "box": None if box is None else [float(x) for x in box],

@@ -17,7 +17,8 @@ DTVG call and RTVG's conversation, each drawn from its noise card). What each ro
   answering on demand (``models.ondemand.SimulatedAsker``, its own generator per query, seeded
   ``[scene, query, seed, 1]`` as in ``experiments.adaptive``): the detector stream first, then
   the call of largest expected gain per second, until the MAP ``p`` reaches the threshold
-  (0.9) or the budget (17 model s, 40 % of G2TR's 42.5 s) is spent (``experiments.adaptive.ROW``);
+  (0.9) or the budget (17 model s, 40 % of G2TR's 42.5 s) is spent
+  (``experiments.methods.adaptive.DEFAULT``, ``experiments.adaptive.ROW``);
   its model seconds are the calls it made. The budget sweep (accuracy against model seconds as
   the budget grows) is ``experiments.adaptive``'s; ``table1_model_time.png`` puts it beside every
   row of this table.
@@ -124,12 +125,17 @@ def _answers(log: Any, recs: Sequence[Any], query: Any, methods: Sequence[str],
 
 def _adaptive_answer(truth: Any, ti: int, qi: int, s: int, query: Any, noise_cards: Any
                      ) -> tuple[dict[str, Any], float]:
-    """``belief-adaptive``'s answer (``box``, ``p``, ``model_s``) and its wall time, s."""
-    from experiments.adaptive import ROW, adaptive_job
+    """``belief-adaptive``'s answer (``box``, ``p``, ``model_s``) and its wall time, s: the
+    loop at ``experiments.methods.adaptive.DEFAULT``, its generator seeded ``[scene, query,
+    seed, 1]`` (as ``experiments.adaptive``'s)."""
+    from experiments.methods.adaptive import DEFAULT, ground_on_demand
 
     t0 = time.perf_counter()
-    r = adaptive_job(truth, ti, qi, s, ROW[0], ROW[1], query=query, noise_cards=noise_cards)
-    return {"box": r["box"], "p": r["p"], "model_s": r["model_s"]}, time.perf_counter() - t0
+    res = ground_on_demand(truth, qi, np.random.default_rng([ti, qi, s, 1]), query, DEFAULT,
+                           noise_cards)
+    box = res.posterior.box
+    return ({"box": None if box is None else [float(x) for x in box], "p": res.posterior.p,
+             "model_s": res.model_s}, time.perf_counter() - t0)
 
 
 def _model_s(recs: Sequence[Any], m: str) -> float:

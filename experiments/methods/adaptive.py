@@ -10,12 +10,14 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from g2tr_belief.active import AdaptiveParams, RecordedAsker, ask_until
 from g2tr_belief.likelihoods import Cards
 from g2tr_belief.observations import ObservationLog
 from g2tr_belief.query import Query
 
-__all__ = ["ground", "DEFAULT"]
+__all__ = ["ground", "ground_on_demand", "DEFAULT"]
 
 #: The row of the study: stop at MAP p >= 0.9 or 17 model s (40% of G2TR's 42.5 s a query).
 DEFAULT = AdaptiveParams(threshold=0.9, budget_s=17.0)
@@ -31,3 +33,19 @@ def ground(log: ObservationLog, query: Query, video_path: str | None = None,
     out = res.to_dict()
     out["dropped_records"] = len(log.dropped)
     return out
+
+
+def ground_on_demand(truth: Any, qi: int, rng: np.random.Generator, query: Query,
+                     params: AdaptiveParams | None = None, noise_cards: Any = None) -> Any:
+    """The query loop with the simulated models answering on demand
+    (:class:`models.ondemand.SimulatedAsker` over ``truth``'s query ``qi``, drawing from
+    ``rng``; ``noise_cards`` the models' cards, ``models/cards`` by default), with the engine
+    cards derived from the noise cards: the :class:`~g2tr_belief.active.AdaptiveResult`."""
+    from models.engine_cards import engine_cards
+    from models.ondemand import SimulatedAsker
+    from models.oracle import video_info
+
+    kw = {} if noise_cards is None else {"cards": noise_cards}
+    asker = SimulatedAsker(truth, qi, rng, query=query, **kw)
+    return ask_until(asker, video_info(truth, None), query, cards=engine_cards(),
+                     params=params or DEFAULT)

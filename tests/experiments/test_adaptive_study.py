@@ -12,3 +12,10 @@ def test_adaptive_study_on_one_pair() -> None:
         assert x["calls_per_query"]["Detect"] == 1.0  # the stream is always asked first
     g2tr_s = out["methods"]["g2tr"]["model_s_per_query"]
     assert [x["budget_s"] for x in out["sweep"] if x["at_g2tr_budget"]] == [g2tr_s, g2tr_s]
+
+
+def test_table1_row_is_the_study_row() -> None:
+    from experiments.adaptive import ROW
+    from experiments.methods.adaptive import DEFAULT
+
+    assert ROW == (DEFAULT.threshold, DEFAULT.budget_s) == (0.9, 17.0)
