@@ -189,13 +189,16 @@ class Belief:
         there."""
         tv = self.track_views() if tracks is None else tracks
         cp = replace(self.params.containment, p_detect=self.cards.detector.p_detect,
-                     occluder_accuracy=self.cards.occluder.accuracy)
+                     occluder_accuracy=self.cards.occluder.accuracy,
+                     p_run_lost=self.cards.tracker.p_lost)
         dense = np.asarray(self._tracks.dense_frames, dtype=np.int64)
         end = self.video.current_frame if end_frame is None else int(end_frame)
         factored = infer_holders(tv, dense, self.video.fps, cp,
                                  occluders=self._evidence.occluders(),
                                  hand_boxes=self._evidence.hand_boxes(),
-                                 end_frame=end, image_size=self.video.size)
+                                 end_frame=end, image_size=self.video.size,
+                                 run_losses=[(r.last_seen, r.lost, r.box)
+                                             for r in self._measurements.run_losses()])
         return resolve_holders(tv, factored, self._tracks.frame_boxes, dense,
                                end, particle_params=self._particle_params(),
                                params=self.params.lookalikes)

@@ -22,7 +22,7 @@ import networkx as nx
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import box_area, overlap_fraction, overlap_fractions
+from .geometry import box_area, box_iou, overlap_fraction, overlap_fractions
 from .history import TrackView
 from .interaction import CONTAINER_CLASSES
 
@@ -62,6 +62,9 @@ class ContainmentParams:
     # a table scene mid-video, hidden ones are often brought out again
     successor_weight: float = 5.0
     max_hardening_frames: int = 30  # cap on the number of miss frames counted (misses correlate)
+    p_run_lost: float = 0.02  # chance a tracker run loses an object that stays in view (its card)
+    run_match_iou: float = 0.5  # a run's last box this close to a track's box there: its object
+    occluder_named_overlap: float = 0.3  # prior overlap of a holder only an occluder answer names
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,8 +137,16 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                   occluders: Sequence[tuple[int, NDArray[np.float64]]] = (),
                   hand_boxes: Mapping[int, NDArray[np.float64]] | None = None,
                   end_frame: int | None = None,
-                  image_size: tuple[int, int] | None = None) -> dict[int, HolderBelief]:
-    """Holder beliefs at ``end_frame`` for every track not seen then.
+                  image_size: tuple[int, int] | None = None,
+                  run_losses: Sequence[tuple[int, int, NDArray[np.float64]]] = ()
+                  ) -> dict[int, HolderBelief]:
+    """Holder beliefs at ``end_frame`` for every track not seen then and looked for since.
+
+    A track is looked for after its last sighting when a whole-image detector stream is there
+    (its silence after a frame is read as seeing nothing: detectors often write no record for an
+    empty frame), or a single-object run that followed it looked again and lost it
+    (``run_losses``). One nobody looked for since (a run that still had it at its last look, and
+    no detector stream) is where it was last seen: it gets no holder belief.
 
     Parameters
     ----------
@@ -147,6 +158,10 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
     hand_boxes : frame -> (H, 4) hand boxes; a hand over the old place explains a miss.
     end_frame : the frame the answer is for (default: the last dense frame).
     image_size : (w, h) px; an object that vanished at the border is more likely gone.
+    run_losses : ``(last_seen, lost, box)`` of every run that lost its object: it saw it last at
+        frame ``last_seen`` in ``box`` and found no mask from frame ``lost`` on. It counts for
+        the track seen there in that box (IoU ``run_match_iou``); each loss multiplies *in place*
+        by ``p_run_lost``, the run's chance of losing an object that stayed in view.
     """
     p = params or ContainmentParams()
     dense = np.asarray(dense_frames, dtype=np.int64)
@@ -162,6 +177,9 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         t0 = tv.last_seen
         last = tv.box_at(t0)
         assert last is not None
+        lost_runs = _losses_of(tv, t0, run_losses, p.run_match_iou)
+        if not lost_runs and not len(dense):
+            continue  # nobody looked for it since its last sighting
         logw: dict[int | str, float] = {GONE: math.log(p.p_gone), IN_PLACE: math.log(p.p_in_place)}
         # Things leave the view across its border; one that vanished well inside the image,
         # under or in something, is far less likely gone than hidden.
@@ -181,10 +199,16 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                     best = max(best, overlap_fraction(last, ob))
             if best < p.min_overlap:
                 continue
-            cls_w = p.container_weight if any(other.class_p(c) > p.container_class_p
-                                              for c in CONTAINER_CLASSES) \
-                or (other.top_class in CONTAINER_CLASSES) else 1.0
-            logw[other.id] = math.log(best * cls_w * p_real(other, p.real_scale))
+            logw[other.id] = math.log(best * _container_weight(other, p)
+                                      * p_real(other, p.real_scale))
+        # a holder only an occluder answer names ("what hid it?": the cup) joins the hypotheses
+        for f, box in occluders:
+            if t0 - win <= f <= end:
+                k = _occluder_track(tracks, tv.id, f, box, p.occluder_min_overlap)
+                if k is not None and k not in logw:
+                    other = next(o for o in tracks if o.id == k)
+                    logw[k] = math.log(p.occluder_named_overlap * _container_weight(other, p)
+                                       * p_real(other, p.real_scale))
         held_ids = [k for k in logw if isinstance(k, int)]
         succ = _successors(tv, last, tracks, held_ids, win, p)
         if held_ids and max(math.exp(logw[k]) for k in held_ids) >= \
@@ -210,8 +234,13 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
         if misses:
             logw[IN_PLACE] += misses * math.log(1 - p.p_detect)
             evidence["old place clear, not seen (frames)"] = float(misses)
+        if lost_runs:
+            logw[IN_PLACE] += lost_runs * math.log(p.p_run_lost)
+            evidence["a tracker run lost it (runs)"] = float(lost_runs)
         # A holder that is itself gone at the end does not make the object gone; fine as is.
         for f, box in occluders:
+            # "what hid it?" names the true holder with the card's accuracy, else one of the
+            # other hypotheses (another track, or something when it was not hidden at all)
             if f < t0 - win or f > end:
                 continue
             ids = [k for k in logw if isinstance(k, int)]
@@ -221,8 +250,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             named = max(ov, key=lambda k: ov[k])
             if ov[named] < p.occluder_min_overlap:
                 continue
-            n = len(ids)
-            for k in ids:
+            n = len(logw)
+            for k in logw:
                 logw[k] += math.log(p.occluder_accuracy if k == named else
                                     (1 - p.occluder_accuracy) / max(n - 1, 1))
             evidence[f"occluder answer names track {named}"] = 1.0
@@ -236,6 +265,40 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                             key=lambda h: -h.p))
         out[tv.id] = HolderBelief(track=tv.id, hypotheses=hyps, since=t0, log_evidence=evidence)
     return out
+
+
+def _container_weight(tv: TrackView, p: ContainmentParams) -> float:
+    """Prior odds multiplier of ``tv`` as a holder: ``container_weight`` for a container class."""
+    is_container = any(tv.class_p(c) > p.container_class_p for c in CONTAINER_CLASSES) \
+        or tv.top_class in CONTAINER_CLASSES
+    return p.container_weight if is_container else 1.0
+
+
+def _losses_of(tv: TrackView, t0: int, run_losses: Sequence[tuple[int, int, NDArray[np.float64]]],
+               min_iou: float) -> int:
+    """How many of ``run_losses`` lost ``tv`` after ``t0``: runs whose last box was ``tv``'s."""
+    n = 0
+    for seen, lost, box in run_losses:
+        if lost <= t0 or seen > t0 or seen < tv.first_seen:
+            continue
+        b = tv.box_at(seen)
+        if b is not None and box_iou(b, box) >= min_iou:
+            n += 1
+    return n
+
+
+def _occluder_track(tracks: Sequence[TrackView], exclude: int, f: int, box: NDArray[np.float64],
+                    min_overlap: float) -> int | None:
+    """The track (not ``exclude``) whose box at frame ``f`` overlaps the occluder answer's
+    ``box`` most, when by at least ``min_overlap``."""
+    best, k = 0.0, None
+    for tv in tracks:
+        if tv.id == exclude:
+            continue
+        ov = _box_overlap_at(tracks, tv.id, f, box)
+        if ov > best:
+            best, k = ov, tv.id
+    return k if best >= min_overlap else None
 
 
 def p_real(tv: TrackView, scale: float = 3.0) -> float:

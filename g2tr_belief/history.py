@@ -7,6 +7,8 @@ class and colour evidence. They never touch the tracker's mutable state.
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -32,6 +34,8 @@ class TrackView:
     colors : colour word -> share of the track's detections that named it.
     origin : id of the tracker's track this view was cut from where it jumped between objects
         (pieces of one jump are different objects, not one object coming back).
+    unlisted_logp : log-probability of each class word no source used (the object may be of a
+        class no detector named); ``-inf`` when the named words are all the classes there are.
     """
 
     id: int
@@ -41,6 +45,7 @@ class TrackView:
     class_logp: Mapping[str, float] = field(default_factory=dict)
     colors: Mapping[str, float] = field(default_factory=dict)
     origin: int | None = None  # the tracker track this piece was split from (a jump), if any
+    unlisted_logp: float = -math.inf
     # The seen frames and boxes, taken once: the reasoning asks for them at every frame it
     # looks at, and a view never changes (its arrays are not to be written).
     _seen_frames: NDArray[np.int64] = field(init=False, repr=False, compare=False)
@@ -89,7 +94,9 @@ class TrackView:
 
     def class_p(self, word: str) -> float:
         lp = self.class_logp.get(word)
-        return 0.0 if lp is None else float(np.exp(lp))
+        if lp is None:
+            return float(np.exp(self.unlisted_logp)) if self.class_logp else 0.0
+        return float(np.exp(lp))
 
     @property
     def top_class(self) -> str | None:

@@ -23,12 +23,12 @@ from .geometry import iou_matrix
 from .observations import Detections, Observation, Track
 from .query import COLOURS
 
-__all__ = ["HAND_LABELS", "FrameMeasurements", "MeasurementBuilder", "MeasurementState",
-           "split_label"]
+__all__ = ["HAND_LABELS", "EXTERNAL_RUN_BASE", "FrameMeasurements", "MeasurementBuilder",
+           "MeasurementState", "RunLoss", "split_label"]
 
 #: Detection labels that are people, not objects: hand evidence, never candidates.
 HAND_LABELS = frozenset({"hand", "arm", "person", "hands"})
-_EXTERNAL_RUN_BASE = 1_000_000  # run ids of detectors' own object ids, apart from track runs
+EXTERNAL_RUN_BASE = 1_000_000  # run ids of detectors' own object ids, apart from track runs
 _RUN_SCORE = 0.9  # score of a run box whose run carries no scores
 TRACK = record_codec(Track)
 
@@ -54,6 +54,16 @@ class _RunBox:
 
 
 @dataclass(frozen=True, slots=True, eq=False)
+class RunLoss:
+    """A single-object run that lost its object: last saw it at ``last_seen`` in ``box``
+    ((4,) px), looked again at ``lost`` and found no mask (nor at any later frame it looked)."""
+
+    last_seen: int
+    lost: int
+    box: NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
 class FrameMeasurements:
     """What the records of one frame say, ready for the tracker.
 
@@ -67,6 +77,8 @@ class FrameMeasurements:
     colors : (N,) colour word(s) named for each box, ``None`` for none.
     appearance : (N, D) appearance vectors of the boxes, or ``None``.
     run_ids : (N,) int: the tracker run, or detector object id, each box belongs to; -1 for none.
+    live_runs : the tracker runs following their object at this frame (from their first to
+        their last look), whether or not they saw it here; ``None`` when no run box is here.
     dense : a whole-image detector looked at this frame (what it did not report was not seen).
     steps : the tracker steps on this frame. A frame only a single-object run looked at says
         nothing of the other objects: with a detector stream present, the run's boxes join at
@@ -86,6 +98,7 @@ class FrameMeasurements:
     steps: bool
     hands: tuple[list[float], ...]
     hand_detector: bool
+    live_runs: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +134,7 @@ class MeasurementBuilder:
         self.cursor = -1  # last frame stepped
         self._pending: dict[int, list[Detections | _RunBox]] = defaultdict(list)
         self._runs: list[Track] = []
+        self._spans: list[tuple[int, int]] = []  # each run's first and last looked frame
         self._ext_runs: dict[str, int] = {}
 
     # ------------------------------------------------------------------ input
@@ -135,7 +149,8 @@ class MeasurementBuilder:
         if isinstance(rec, Track):
             run_id = len(self._runs)
             self._runs.append(rec)
-            for i in np.flatnonzero(rec.visible):
+            self._spans.append(_look_span(rec))
+            for i in np.flatnonzero(rec.visible & rec.looked):
                 self._queue(rec.start_frame + int(i), _RunBox(rec, run_id))
             return
         self._queue(rec.frame, rec)
@@ -236,7 +251,13 @@ class MeasurementBuilder:
             frame=frame, boxes=B, scores=np.array(scores, dtype=np.float64), labels=tuple(labels),
             colors=tuple(colors), appearance=self._appearance(frame, B, apps) if steps else None,
             run_ids=np.array(runs, dtype=np.int64), dense=dense, steps=steps,
-            hands=tuple(hands), hand_detector=hand_detector)
+            hands=tuple(hands), hand_detector=hand_detector,
+            live_runs=self._live_runs(frame) if run_boxes else None)
+
+    def _live_runs(self, frame: int) -> NDArray[np.int64]:
+        """The runs whose looks span ``frame`` (first to last looked frame)."""
+        return np.array([i for i, (lo, hi) in enumerate(self._spans) if lo <= frame <= hi],
+                        dtype=np.int64)
 
     def _build_one(self, frame: int, det: Detections | _RunBox) -> FrameMeasurements | None:
         """:meth:`_build` of a frame whose one record is a whole-image detection without extras
@@ -293,8 +314,25 @@ class MeasurementBuilder:
         key = f"{source}:{v}"
         run = self._ext_runs.get(key)
         if run is None:
-            run = self._ext_runs[key] = _EXTERNAL_RUN_BASE + len(self._ext_runs)
+            run = self._ext_runs[key] = EXTERNAL_RUN_BASE + len(self._ext_runs)
         return run
+
+    def run_losses(self) -> list[RunLoss]:
+        """Every run that looked for its object after its last sighting and did not find it
+        (a tracker that lost its mask: the object hidden, gone, or the tracker's own failure),
+        in arrival order."""
+        out = []
+        for rec in self._runs:
+            looked = rec.looked
+            seen = np.flatnonzero(rec.visible & looked)
+            missed = np.flatnonzero(~rec.visible & looked)
+            if not seen.size or not missed.size or missed[-1] < seen[-1]:
+                continue
+            last = int(seen[-1])
+            lost = int(missed[missed > last][0])
+            out.append(RunLoss(last_seen=rec.start_frame + last, lost=rec.start_frame + lost,
+                               box=np.array(rec.boxes[last], dtype=np.float64)))
+        return out
 
     # ------------------------------------------------------------------ checkpoint
     def state(self) -> MeasurementState:
@@ -309,7 +347,8 @@ class MeasurementBuilder:
         self.cursor = s.cursor
         for run_id, run in enumerate(s.runs):
             self._runs.append(run)
-            for i in np.flatnonzero(run.visible):
+            self._spans.append(_look_span(run))
+            for i in np.flatnonzero(run.visible & run.looked):
                 f = run.start_frame + int(i)
                 if f > self.cursor:
                     self._pending[f].append(_RunBox(run, run_id))
@@ -318,6 +357,14 @@ class MeasurementBuilder:
                 raise ValueError(f"field 'pending': expected 'detections' records, got {rec.kind!r}")
             self._pending[rec.frame].append(rec)
         self._ext_runs = dict(s.external_runs)
+
+
+def _look_span(rec: Track) -> tuple[int, int]:
+    """The first and last frame a run looked at (``(0, -1)`` for a run that looked at none)."""
+    looked = np.flatnonzero(rec.looked)
+    if not looked.size:
+        return 0, -1
+    return rec.start_frame + int(looked[0]), rec.start_frame + int(looked[-1])
 
 
 def _extra_colour(ext_col: Any, i: int, named: str | None) -> Colour:

@@ -486,6 +486,9 @@ class Track(_Record):
     """A single-object tracker run from ``start_frame``: ``boxes`` (M, 4), NaN rows where null.
 
     ``visible`` (M,) is False on the frames the tracker reported ``null`` (object lost or hidden).
+    A run that looked at some frames only (SAM 2 on every 5th frame, its boxes held in between)
+    names them in ``extra["sampled_frames"]``: :attr:`looked` says which frames are observations
+    (every frame of the run when the key is absent).
     """
 
     start_frame: int = 0
@@ -503,10 +506,28 @@ class Track(_Record):
                 raise LogError(f"expected {len(b)} scores (one per frame), got {len(s)}",
                                field="scores")
             object.__setattr__(self, "scores", _readonly(s))
+        sampled = self.extra.get("sampled_frames")
+        if sampled is not None and (not isinstance(sampled, (list, tuple)) or not all(
+                isinstance(f, (int, np.integer)) and not isinstance(f, bool) for f in sampled)):
+            raise LogError("expected a list of frame numbers", field="sampled_frames")
 
     @property
     def visible(self) -> NDArray[np.bool_]:
         return ~np.isnan(self.boxes[:, 0])
+
+    @property
+    def looked(self) -> NDArray[np.bool_]:
+        """(M,) the frames the run looked at: those of ``extra["sampled_frames"]`` inside the
+        run when the key is there, else every frame. A box on a frame not looked at is the
+        last look's held forward, not an observation."""
+        sampled = self.extra.get("sampled_frames")
+        n = len(self.boxes)
+        if sampled is None:
+            return np.ones(n, dtype=bool)
+        out = np.zeros(n, dtype=bool)
+        idx = np.asarray(sampled, dtype=np.int64) - self.start_frame
+        out[idx[(idx >= 0) & (idx < n)]] = True
+        return out
 
     @property
     def end_frame(self) -> int:

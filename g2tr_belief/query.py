@@ -325,8 +325,11 @@ def parse_instruction(text: str) -> Query:
         head = m.group(1)
         relations.append(Relation(m.group(2), parse_instruction(m.group(4))))
     # The object phrase is what the action word governs: skip the leading imperative.
+    # a polite question's modal is no object: "Can you find the box?" asks for the box
+    lead = re.sub(r"^((can|could|would|will) (you|u) (please )?|(can|could|may) i (have|get) |"
+                  r"please )+", "", head)
     body = re.sub(r"^(please )?(pick( up)?|give( me)?|hand( me)?|remove|point to|bring( me)?|"
-                  r"grab|get( me)?|find|show( me)?|where is|where's|fetch|take)\b", "", head).strip()
+                  r"grab|get( me)?|find|show( me)?|where is|where's|fetch|take)\b", "", lead).strip()
     obj_part = re.split(r"\b(that|which|i|you|whose|into which|using which|with which|the person)\b",
                         body, maxsplit=1)[0]
     cls, attrs = _noun_phrase(obj_part or body)

@@ -11,10 +11,11 @@ joined, so identical objects side by side (a shell game) stay apart.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Sequence, Set
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .geometry import box_centre, box_size
 from .history import TrackView
@@ -32,14 +33,23 @@ class StitchParams:
     max_jump_sizes: float = 2.5  # between two sightings close in time, a longer jump is two objects
     jump_window_s: float = 0.5  # s: sightings this close in time are "close in time"
     max_size_ratio: float = 1.6  # median sizes further apart than this ratio: two objects
+    # sizes per second: faster than this between two sightings of one single-object run, the
+    # run jumped to another object (a hand moves a table object at up to ~1 m/s, some 12 sizes
+    # of an 8 cm object; the like-paper corpus's runs move their own object at most 8.8/s)
+    run_max_speed: float = 12.0
 
 
 def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
-                next_id: int = 0) -> list[TrackView]:
+                next_id: int = 0, runs: NDArray[np.int64] | None = None) -> list[TrackView]:
     """Split a track where it jumps farther than ``max_jump_sizes`` object sizes between two
     sightings less than ``jump_window_s`` apart: a tracker that handed one object's track to
     another, not an object that flew. The first piece keeps the id; the others get ``next_id``,
-    ``next_id + 1``, ..."""
+    ``next_id + 1``, ...
+
+    ``runs`` (one per seen frame, -1 for none): the single-object run each sighting came from.
+    Two sightings of one run are cut apart only when the move between them is faster than an
+    object is carried (``run_max_speed``): otherwise the run followed one object between them,
+    which is better evidence than the jump's length (the run may have skipped frames)."""
     p = params or StitchParams()
     f, b = tv.seen_frames, tv.seen_boxes
     if len(f) < 2:
@@ -48,7 +58,12 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
     size = np.sqrt(np.prod(box_size(b), axis=1))
     step = np.linalg.norm(np.diff(c, axis=0), axis=1) / np.maximum(
         np.minimum(size[1:], size[:-1]), 1.0)
-    cut = np.flatnonzero((step > p.max_jump_sizes) & (np.diff(f) <= p.jump_window_s * fps))
+    jump = (step > p.max_jump_sizes) & (np.diff(f) <= p.jump_window_s * fps)
+    if runs is not None:
+        same = (runs[1:] == runs[:-1]) & (runs[1:] >= 0)
+        speed = step * fps / np.maximum(np.diff(f), 1)
+        jump = np.where(same, speed > p.run_max_speed, jump)
+    cut = np.flatnonzero(jump)
     if len(cut) == 0:
         return [tv]
     edges = [int(tv.frames[0])] + [int(f[k + 1]) for k in cut] + [int(tv.frames[-1]) + 1]
@@ -59,6 +74,7 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
             continue
         out.append(TrackView(id=tv.id if n == 0 else next_id + n - 1, frames=tv.frames[m],
                              boxes=tv.boxes[m], seen=tv.seen[m], class_logp=tv.class_logp,
+                             unlisted_logp=tv.unlisted_logp,
                              colors=tv.colors, origin=tv.id))
     return out
 
@@ -105,10 +121,23 @@ def merge_views(parts: Sequence[TrackView]) -> TrackView:
             cls[c] = cls.get(c, 0.0) + wi * p.class_p(c)
         for c, v in p.colors.items():
             col[c] = col.get(c, 0.0) + wi * v
+    # the class: the parts' distributions mixed by sightings, over the parts that have one
+    # (each sums to one with its unlisted classes; a part with no label says nothing)
+    wl = sum(wi for wi, p in zip(w, parts, strict=True) if p.class_logp)
+    unl = sum(wi * math.exp(p.unlisted_logp) for wi, p in zip(w, parts, strict=True)
+              if p.class_logp)
+    listed = set(cls)
+    for wi, p in zip(w, parts, strict=True):  # words a part never had are unlisted to it
+        if p.class_logp:
+            for c in listed - set(p.class_logp):
+                cls[c] += wi * math.exp(p.unlisted_logp)
     z = sum(cls.values())
+    keep_unl = wl > 0 and unl > 0
+    norm = wl if keep_unl else z
     return TrackView(id=min(p.id for p in parts), frames=frames, boxes=boxes, seen=seen,
-                     class_logp={c: math.log(v / z) for c, v in cls.items() if v > 0} if z else {},
-                     colors=col)
+                     class_logp={c: math.log(v / norm) for c, v in cls.items() if v > 0}
+                     if z else {}, colors=col,
+                     unlisted_logp=math.log(unl / wl) if keep_unl else -math.inf)
 
 
 def _frame_bitsets(tracks: Sequence[TrackView]) -> list[int]:
@@ -123,9 +152,13 @@ def _frame_bitsets(tracks: Sequence[TrackView]) -> list[int]:
     return out
 
 
-def stitch_tracks(tracks: Sequence[TrackView],
-                  params: StitchParams | None = None) -> tuple[list[TrackView], dict[int, int]]:
-    """Join fragments; returns the views and a map from every original id to its stitched id."""
+def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = None,
+                  apart: Set[frozenset[int]] = frozenset()
+                  ) -> tuple[list[TrackView], dict[int, int]]:
+    """Join fragments; returns the views and a map from every original id to its stitched id.
+
+    ``apart``: pairs of track ids known to be two objects whatever their sightings say (two
+    single-object runs that followed them at the same time, looking at different frames)."""
     p = params or StitchParams()
     n = len(tracks)
     seen_sets = _frame_bitsets(tracks)
@@ -133,6 +166,8 @@ def stitch_tracks(tracks: Sequence[TrackView],
     for i in range(n):
         for j in range(i + 1, n):
             if (seen_sets[i] & seen_sets[j]).bit_count() > p.max_shared_frames:
+                continue
+            if apart and frozenset((tracks[i].id, tracks[j].id)) in apart:
                 continue
             if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
                 continue
@@ -155,7 +190,9 @@ def stitch_tracks(tracks: Sequence[TrackView],
         # a join must keep every pair inside the group never seen together
         shared = sum((seen_sets[a] & seen_sets[b]).bit_count() for a in members[ri]
                      for b in members[rj])
-        if shared > p.max_shared_frames:
+        if shared > p.max_shared_frames or (apart and any(
+                frozenset((tracks[a].id, tracks[b].id)) in apart
+                for a in members[ri] for b in members[rj])):
             continue
         parent[rj] = ri
         members[ri] |= members.pop(rj)

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from .checkpoint import BOXES
 from .history import TrackView
-from .measurements import FrameMeasurements
+from .measurements import EXTERNAL_RUN_BASE, FrameMeasurements
 from .params import BeliefParams
 from .stitching import split_jumps, stitch_tracks
 from .tracking.tracker import MultiObjectTracker
@@ -41,6 +41,8 @@ class TrackStoreState:
     colors : track id -> colour word -> weight of the detections that named it.
     frame_boxes : frame -> (N, 4) px, the boxes measured at each stepped frame.
     jumps : a track a run jumped to -> the track it left.
+    run_tracks : tracks that took a single-object run's detection (older checkpoints: none).
+    run_sightings : track id -> frame -> the run whose box that sighting was (older: none).
     """
 
     tracker: Mapping[str, Any]
@@ -49,6 +51,8 @@ class TrackStoreState:
     stepped_frames: tuple[int, ...] | None = None
     frame_boxes: Mapping[int, Annotated[NDArray[np.float64], BOXES]] = field(default_factory=dict)
     jumps: Mapping[int, int] = field(default_factory=dict)
+    run_tracks: tuple[int, ...] = ()
+    run_sightings: Mapping[int, Mapping[int, int]] = field(default_factory=dict)
 
 
 class TrackStore:
@@ -68,6 +72,8 @@ class TrackStore:
         self._frame_boxes: dict[int, NDArray[np.float64]] = {}
         self._colors: dict[int, dict[str, float]] = defaultdict(dict)
         self._jumps: dict[int, int] = {}  # track a run jumped to -> the track it left
+        self._run_tracks: set[int] = set()  # tracks a single-object run's box went to
+        self._run_sightings: dict[int, dict[int, int]] = defaultdict(dict)  # tid -> frame -> run
 
     @property
     def stepped_frames(self) -> Sequence[int]:
@@ -89,12 +95,18 @@ class TrackStore:
     def step(self, m: FrameMeasurements) -> None:
         """Step the tracker on one frame's measurements (``m.steps`` must be true)."""
         res = self.tracker.step(m.frame, m.boxes, m.scores,
-                                labels=[lb or "object" for lb in m.labels], appearance=m.appearance,
-                                run_ids=m.run_ids)
+                                labels=list(m.labels), appearance=m.appearance,
+                                run_ids=m.run_ids, live_runs=m.live_runs)
         for sw in res.switches:
             if sw.from_track >= 0 and sw.to_track >= 0:
                 # a run left its track for another: the tracker says they are two objects
                 self._jumps[int(sw.to_track)] = int(sw.from_track)
+        if (m.run_ids >= 0).any():
+            own = (m.run_ids >= 0) & (m.run_ids < EXTERNAL_RUN_BASE)
+            for tid, run in zip(res.det_track[own].tolist(), m.run_ids[own].tolist(), strict=True):
+                if tid >= 0:
+                    self._run_tracks.add(tid)
+                    self._run_sightings[tid][m.frame] = run
         self._stepped_frames.append(m.frame)
         if m.dense:
             self._dense_frames.append(m.frame)
@@ -115,7 +127,8 @@ class TrackStore:
         for tid in self.tracker.track_ids:
             h = self.tracker.history(int(tid))
             seen = _drop_isolated(h.frames, h.seen, self._stepped_frames, p.isolated_gap)
-            if int(seen.sum()) < p.min_track_seen:
+            if int(seen.sum()) < p.min_track_seen and int(tid) not in self._run_tracks:
+                # few sightings are clutter, unless a run prompted with a grounded box saw it
                 continue
             cols = self._colors.get(tid, {})
             tot = sum(cols.values())
@@ -124,6 +137,7 @@ class TrackStore:
                 origin = self._jumps.get(int(tid), int(tid))
             out.append(TrackView(id=int(tid), frames=h.frames, boxes=_valid_boxes(h.boxes),
                                  seen=seen, class_logp=self.tracker.class_logp(tid),
+                                 unlisted_logp=self.tracker.class_unlisted_logp(tid),
                                  colors={k: v / tot for k, v in cols.items()} if tot else {},
                                  origin=origin))
         if p.stitch:
@@ -131,11 +145,12 @@ class TrackStore:
             next_id = max((v.id for v in out), default=-1) + 1
             pieces: list[TrackView] = []
             for v in out:
-                parts = split_jumps(v, fps, p.stitching, next_id)
+                parts = split_jumps(v, fps, p.stitching, next_id,
+                                    runs=self._sighting_runs(v))
                 next_id += len(parts) - 1
                 pieces.extend(parts)
-            out = [v for v in pieces if v.n_seen >= p.min_track_seen]
-            out, _ = stitch_tracks(out, p.stitching)
+            out = [v for v in pieces if v.n_seen >= p.min_track_seen or v.id in self._run_tracks]
+            out, _ = stitch_tracks(out, p.stitching, apart=self._apart(out))
         return out
 
     # ------------------------------------------------------------------ checkpoint
@@ -145,7 +160,36 @@ class TrackStore:
             stepped_frames=tuple(self._stepped_frames),
             colors={k: dict(v) for k, v in self._colors.items()},
             frame_boxes={k: v.copy() for k, v in self._frame_boxes.items()},
-            jumps=dict(self._jumps))
+            jumps=dict(self._jumps), run_tracks=tuple(sorted(self._run_tracks)),
+            run_sightings={k: dict(v) for k, v in self._run_sightings.items()})
+
+    def _apart(self, views: Sequence[TrackView]) -> set[frozenset[int]]:
+        """Pairs of views that two different single-object runs saw while both were following
+        their objects (their sightings' spans overlap): two objects, never one."""
+        span: dict[int, tuple[int, int]] = {}
+        runs_of: dict[int, set[int]] = {}
+        for tid, rs in self._run_sightings.items():
+            for f, r in rs.items():
+                lo, hi = span.get(r, (f, f))
+                span[r] = (min(lo, f), max(hi, f))
+                runs_of.setdefault(tid, set()).add(r)
+        mine = {v.id: runs_of.get(v.id, set()) for v in views}
+        out: set[frozenset[int]] = set()
+        ids = [v.id for v in views if mine[v.id]]
+        for i, a in enumerate(ids):
+            for b in ids[i + 1:]:
+                if any(ra != rb and span[ra][0] <= span[rb][1] and span[rb][0] <= span[ra][1]
+                       for ra in mine[a] for rb in mine[b]):
+                    out.add(frozenset((a, b)))
+        return out
+
+    def _sighting_runs(self, v: TrackView) -> NDArray[np.int64] | None:
+        """(S,) the run each seen frame of ``v`` came from, -1 for none; ``None`` when no run
+        box went to it."""
+        rs = self._run_sightings.get(v.id)
+        if not rs:
+            return None
+        return np.array([rs.get(int(f), -1) for f in v.seen_frames], dtype=np.int64)
 
     def restore(self, s: TrackStoreState) -> None:
         """Take the state ``s`` (on a fresh store)."""
@@ -157,6 +201,9 @@ class TrackStore:
         self._frame_boxes = {k: np.array(v, dtype=np.float64).reshape(-1, 4)
                              for k, v in s.frame_boxes.items()}
         self._jumps = dict(s.jumps)
+        self._run_tracks = set(s.run_tracks)
+        self._run_sightings = defaultdict(dict, {int(k): {int(f): int(r) for f, r in v.items()}
+                                                 for k, v in s.run_sightings.items()})
 
 
 def _valid_boxes(b: NDArray[np.float64], min_px: float = 1e-3) -> NDArray[np.float64]:

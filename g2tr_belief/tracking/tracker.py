@@ -75,6 +75,12 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 _STATE_VERSION = 1
+#: Parameters added after states were first written, and the value that resumes an older state
+#: as the code that wrote it ran (from the parameters read before them).
+_LEGACY_PARAMS: dict[str, Any] = {
+    "run_birth_hits": lambda kw: kw.get("birth_hits", 3),
+    "run_rejoin": lambda kw: False,
+}
 
 
 class TrackerError(ValueError):
@@ -165,6 +171,14 @@ class TrackerParams:
         run is taken to have jumped to another object and a :class:`RunSwitch` is recorded.
     frozen_matchable : bool
         Whether a detection can re-identify a frozen (held) track, which then unfreezes.
+    run_birth_hits : int
+        Hits that confirm a track born from a single-object run's detection: 1 (the default)
+        confirms it at birth, since a run is prompted with a grounded box; ``birth_hits`` applies
+        when this is larger than 1.
+    run_rejoin : bool
+        A run's detection no track took stays on its run's track when that track went
+        unmatched (the run moved further than the motion model allows), instead of starting a
+        new one (:meth:`MultiObjectTracker._rejoin_runs`).
     """
 
     accel_std_pos: float = 0.02
@@ -198,6 +212,8 @@ class TrackerParams:
     run_bonus: float = 10.0
     run_gate_d2: float = 400.0
     frozen_matchable: bool = True
+    run_birth_hits: int = 1
+    run_rejoin: bool = True
 
     def __post_init__(self) -> None:
         positive = ("accel_std_pos", "accel_std_size", "meas_std_pos", "meas_std_size",
@@ -315,6 +331,7 @@ class _Detections(NamedTuple):
     labels: IntArray | None
     app: FloatArray | None
     runs: IntArray | None
+    live: IntArray | None = None
 
 
 class _Hypotheses(NamedTuple):
@@ -401,6 +418,7 @@ class MultiObjectTracker:
         labels: Sequence[str] | None = None,
         appearance: ArrayLike | None = None,
         run_ids: ArrayLike | None = None,
+        live_runs: ArrayLike | None = None,
     ) -> StepResult:
         """Advance to ``frame`` and assign its detections.
 
@@ -413,11 +431,15 @@ class MultiObjectTracker:
         scores : array_like, shape (M,)
             Detector confidences in [0, 1].
         labels : sequence of str, length M, optional
-            Class word per detection.
+            Class word per detection; ``""`` for one that names no class.
         appearance : array_like, shape (M, K), optional
             Appearance vector per detection (e.g. an HSV histogram); compared by cosine.
         run_ids : array_like of int, shape (M,), optional
             Single-object run id per detection, -1 for detections from no run.
+        live_runs : array_like of int, optional
+            The runs still following their object at this frame (whether or not they saw it
+            here). A run's detection never goes to a track joined to another live run: two
+            runs prompted apart follow two objects, however close their boxes come.
 
         Returns
         -------
@@ -425,6 +447,8 @@ class MultiObjectTracker:
         """
         frame = int(frame)
         dets = self._detections(frame, boxes, scores, labels, appearance, run_ids)
+        if live_runs is not None and dets.runs is not None:
+            dets = dets._replace(live=np.asarray(live_runs, dtype=np.int64).reshape(-1))
         dt = frame - self._frame if self._frame >= 0 else 1
         self._frame = frame
         t = self._t
@@ -436,6 +460,8 @@ class MultiObjectTracker:
             hyp = self._hypothesise(dets, still, s2)
             rows, cols = associate(hyp.cost, self.params.max_cost)
             self._update(dets, hyp, rows, cols, still)
+            if dets.runs is not None and self.params.run_rejoin:
+                rows, cols = self._rejoin_runs(dets, rows, cols, still)
         ids_r = t.ids[rows]
         reacquired, unfrozen = self._reacquire(dets, rows, cols, still)
         confirmed = self._score_hits(frame, dets, rows, cols)
@@ -557,11 +583,17 @@ class MultiObjectTracker:
         cost += row_cost[:, None]
         if dets.labels is not None and self._vocab:
             logp = class_logp(t.counts[:n, : len(self._vocab)], self._beta)
-            cost += label_nll(logp, dets.labels, p.class_accuracy, self._p_wrong)
+            lab = dets.labels
+            if (lab < 0).any():  # unlabelled detections: no class term
+                nll = label_nll(logp, np.maximum(lab, 0), p.class_accuracy, self._p_wrong)
+                nll[:, lab < 0] = 0.0
+                cost += nll
+            else:
+                cost += label_nll(logp, lab, p.class_accuracy, self._p_wrong)
         if dets.app is not None:
             self._appearance_term(cost, infeasible, dets.app, still)
         if dets.runs is not None:
-            self._run_term(cost, infeasible, d2, dets.runs)
+            self._run_term(cost, infeasible, d2, dets.runs, dets.live)
         cost[infeasible] = p.max_cost
         return _Hypotheses(cost, S_inv, r)
 
@@ -578,15 +610,58 @@ class MultiObjectTracker:
         if still is not None:
             infeasible |= (still & ha)[:, None] & (cd > self.params.dormant_appearance_gate)
 
-    def _run_term(self, cost: FloatArray, infeasible: BoolArray, d2: FloatArray, runs: IntArray) -> None:
+    def _run_term(self, cost: FloatArray, infeasible: BoolArray, d2: FloatArray, runs: IntArray,
+                  live: IntArray | None = None) -> None:
         """A run's detection on the track it is joined to: inside ``run_gate_d2`` the run's own
-        continuity replaces the motion distance, less ``run_bonus``, and the pair is feasible."""
+        continuity replaces the motion distance, less ``run_bonus``, and the pair is feasible.
+        On a track joined to another run of ``live``, it is infeasible."""
         p = self.params
-        bound = (self._t.run[: self._t.n, None] == runs[None, :]) & (runs >= 0)[None, :]
+        run_col = self._t.run[: self._t.n]
+        bound = (run_col[:, None] == runs[None, :]) & (runs >= 0)[None, :]
         if bound.any():
             ok_run = bound & (d2 <= p.run_gate_d2)
             cost -= np.where(ok_run, p.run_bonus + 0.5 * d2, 0.0)
             infeasible &= ~ok_run
+        if live is not None and live.size:
+            other = (np.isin(run_col, live) & (run_col >= 0))[:, None] & (runs >= 0)[None, :] \
+                & ~bound
+            infeasible |= other
+
+    def _rejoin_runs(self, dets: _Detections, rows: IntArray, cols: IntArray,
+                     still: BoolArray | None) -> tuple[IntArray, IntArray]:
+        """A run's detection that no track took, while the track its run is joined to went
+        unmatched: the run followed its object further than the motion model allows (a fast
+        move, or frames the run skipped), and nothing else is there, so it stays that object's.
+        The row is re-initialised at the detection (moving rows here, still ones by
+        :meth:`_reacquire`) and the pair joins the matches. Returns the matches, extended."""
+        t = self._t
+        M = dets.z.shape[0]
+        free = np.ones(M, dtype=bool)
+        free[cols] = False
+        free &= dets.runs >= 0
+        if not free.any():
+            return rows, cols
+        matched = np.zeros(t.n, dtype=bool)
+        matched[rows] = True
+        run_col = t.run[: t.n]
+        add_r: list[int] = []
+        add_c: list[int] = []
+        for j in free.nonzero()[0].tolist():
+            own = (run_col == dets.runs[j]).nonzero()[0]
+            if own.size and not matched[own[0]]:
+                r = int(own[0])
+                matched[r] = True
+                add_r.append(r)
+                add_c.append(j)
+        if not add_r:
+            return rows, cols
+        ar, ac = np.array(add_r, dtype=np.int64), np.array(add_c, dtype=np.int64)
+        moving = ar if still is None else ar[~still[ar]]
+        if moving.size:
+            self._init_rows(moving, dets.z[ac if still is None else ac[~still[ar]]])
+            t.status[moving] = _CONF
+        order = np.argsort(np.concatenate([rows, ar]), kind="stable")
+        return np.concatenate([rows, ar])[order], np.concatenate([cols, ac])[order]
 
     def _update(self, dets: _Detections, hyp: _Hypotheses, rows: IntArray, cols: IntArray,
                 still: BoolArray | None) -> None:
@@ -646,7 +721,9 @@ class MultiObjectTracker:
         confirmed = t.ids[rows][promote] if promote.any() else _EMPTY_I
         t.status[rows] = np.where(tent & ~promote, _TENT, _CONF)
         if dets.labels is not None:
-            t.counts[rows, dets.labels[cols]] += 1.0
+            lab = dets.labels[cols]
+            ok = lab >= 0
+            t.counts[rows[ok], lab[ok]] += 1.0
         if dets.app is not None:
             a = dets.app[cols]
             new = np.where(t.has_app[rows][:, None],
@@ -732,6 +809,9 @@ class MultiObjectTracker:
         t.P[blk] = self._s2(z)[:, None, None] * self._P0u
         t.ids[blk] = ids
         t.status[blk] = self._birth_status
+        if dets.runs is not None and self.params.run_birth_hits <= 1:
+            # a single-object run is prompted with a grounded box: an object, not clutter
+            t.status[np.arange(blk.start, blk.stop)[dets.runs[cand] >= 0]] = _CONF
         t.hits[blk] = 1
         t.first_seen[blk] = frame
         t.last_seen[blk] = frame
@@ -742,7 +822,9 @@ class MultiObjectTracker:
         if self._vocab:  # no row holds label counts before the first label
             t.counts[blk] = 0.0
             if dets.labels is not None:
-                t.counts[np.arange(blk.start, blk.stop), dets.labels[cand]] = 1.0
+                lab = dets.labels[cand]
+                ok = lab >= 0
+                t.counts[np.arange(blk.start, blk.stop)[ok], lab[ok]] = 1.0
         t.has_app[blk] = dets.app is not None and self._app_dim > 0
         if self._app_dim:
             t.app[blk] = dets.app[cand] if dets.app is not None else 0.0
@@ -787,17 +869,22 @@ class MultiObjectTracker:
         return tuple(out)
 
     def _label_indices(self, labels: Sequence[str], M: int) -> IntArray:
+        """Vocabulary index of each label; ``""`` (a detection that names no class, such as a
+        single-object run's box) is -1 and counts for no class."""
         if len(labels) != M:
             raise TrackerError(f"step: field 'labels': expected {M} labels, got {len(labels)}")
         li = self._label_index
         for w in labels:
+            if w == "":
+                continue
             if w not in li:
                 if not isinstance(w, str):
                     raise TrackerError(f"step: field 'labels': expected str, got {type(w).__name__}")
                 li[w] = len(self._vocab)
                 self._vocab.append(w)
         self._t.grow_labels(len(self._vocab))
-        return np.fromiter((li[w] for w in labels), dtype=np.int64, count=M)
+        return np.fromiter((-1 if w == "" else li[w] for w in labels),
+                           dtype=np.int64, count=M)
 
     def _unit_appearance(self, appearance: ArrayLike, M: int) -> FloatArray:
         app = np.array(appearance, dtype=np.float64)
@@ -949,7 +1036,7 @@ class MultiObjectTracker:
         return float(self._t.exist[self._row(track_id)])
 
     def class_logp(self, track_id: int) -> dict[str, float]:
-        """Log-probability over the label vocabulary for one track (empty before any label).
+        """Log-probability over the label vocabulary for one track (empty before its first label).
 
         From the labels of the detections the track received, each right with probability
         ``class_accuracy`` and otherwise spread over ``class_alternatives`` others, under a
@@ -957,11 +1044,30 @@ class MultiObjectTracker:
         """
         r = self._row(track_id)
         L = len(self._vocab)
-        if L == 0:
-            return {}
+        if L == 0 or not self._t.counts[r, :L].any():
+            return {}  # no labelled detection: no class evidence
         lp = self._t.counts[r, :L] * self._beta
-        lp = lp - logsumexp(lp)
+        lp = lp - self._class_norm(lp)
         return {w: float(v) for w, v in zip(self._vocab, lp, strict=True)}
+
+    def class_unlisted_logp(self, track_id: int) -> float:
+        """Log-probability of each class outside the label vocabulary, for one track.
+
+        The label model has ``class_alternatives + 1`` classes at least: while the detectors have
+        named fewer words than that, the rest of the mass lies on classes nobody named (a track
+        labelled "bottle" once may be the can the user asks for). ``-inf`` when the vocabulary
+        is that large or the track has no label."""
+        r = self._row(track_id)
+        L = len(self._vocab)
+        if L == 0 or not self._t.counts[r, :L].any() or L >= self.params.class_alternatives + 1:
+            return -math.inf
+        return -float(self._class_norm(self._t.counts[r, :L] * self._beta))
+
+    def _class_norm(self, lp: FloatArray) -> float:
+        """``log`` of the label posterior's normaliser: the vocabulary's terms plus one per
+        class outside it (``class_alternatives + 1`` classes in all, at least)."""
+        extra = self.params.class_alternatives + 1 - len(self._vocab)
+        return float(np.logaddexp(logsumexp(lp), math.log(extra))) if extra > 0 else float(logsumexp(lp))
 
     def appearance(self, track_id: int) -> FloatArray | None:
         """Unit-norm running-mean appearance vector (K,) of a track, None if it has none."""
@@ -1039,6 +1145,10 @@ class MultiObjectTracker:
             kw = {}
             defaults = TrackerParams()
             for f in fields(TrackerParams):
+                if f"param.{f.name}" not in d and f.name in _LEGACY_PARAMS:
+                    # a state from before the parameter: resume as that code ran
+                    kw[f.name] = _LEGACY_PARAMS[f.name](kw)
+                    continue
                 v = d[f"param.{f.name}"]
                 v = v.item() if isinstance(v, np.ndarray | np.generic) else v
                 kw[f.name] = type(getattr(defaults, f.name))(v)

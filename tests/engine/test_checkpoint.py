@@ -84,11 +84,17 @@ def test_a_checkpoint_of_the_belief_before_the_facade_resumes_to_the_same_answer
     b = Belief.load(path)
     assert b.cursor == 20
     new = json.loads(json.dumps(b.state(), allow_nan=True))
-    assert set(new) == set(old)
+    # fields added since (what single-object runs gave the tracks) are empty in an old state
+    assert set(new) - set(old) == {"run_tracks", "run_sightings"}
+    assert new["run_tracks"] == [] and new["run_sightings"] == {}
     for k in old:
         if k == "params":  # parameters added since keep their defaults
             for name, v in old[k].items():
                 assert new[k][name] == v or new[k][name].items() >= v.items(), name
+        elif k == "tracker":  # tracker parameters added since resume as the old code ran
+            added = {n: v for n, v in new[k].items() if n not in old[k]}
+            assert added == {"param.run_birth_hits": 3, "param.run_rejoin": False}
+            assert {n: v for n, v in new[k].items() if n in old[k]} == old[k]
         else:
             assert new[k] == old[k], k
     b.feed(r for r in log.records if isinstance(r, Detections) and r.frame > 20)

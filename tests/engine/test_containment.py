@@ -174,10 +174,11 @@ def test_occluder_answer_reweights_two_candidate_cups(make_view):
                                           GONE: 0.02 / 0.92}, rel=1e-9)
     occ = [(25, np.array([95.0, 95.0, 125.0, 125.0]))]  # "it is under that one": cup 2's box
     hb = infer_holders([ball, a, b], DENSE, FPS, occluders=occ)[1]
-    # named x 0.75, the other x (1 - 0.75) / 1: 0.375, 0.0625, 0.15, 0.02 (sum 0.6075)
-    z = 0.375 + 0.0625 + 0.15 + 0.02
-    assert _probs(hb) == pytest.approx({2: 0.375 / z, 3: 0.0625 / z, IN_PLACE: 0.15 / z,
-                                        GONE: 0.02 / z}, rel=1e-9)
+    # named x 0.75, each of the three other hypotheses x (1 - 0.75) / 3 (the answer names
+    # something even when the ball was not hidden at all): 0.375, 0.25 / 12, 0.15 / 12, 0.02 / 12
+    w = {2: 0.5 * 0.75, 3: 0.25 * 0.25 / 3, IN_PLACE: 0.15 * 0.25 / 3, GONE: 0.02 * 0.25 / 3}
+    z = sum(w.values())
+    assert _probs(hb) == pytest.approx({k: v / z for k, v in w.items()}, rel=1e-9)
     assert hb.log_evidence == {"occluder answer names track 2": 1.0}
     # an answer from before the hand-over window (frame 5 < 20 - 10) says nothing
     early = infer_holders([ball, a, b], DENSE, FPS,

@@ -129,14 +129,29 @@ def test_run_ids_keep_a_run_on_its_track() -> None:
     r = step_boxes(t, 10, [box(150, 100)], run_ids=np.array([7]))
     assert r.det_track.tolist() == [a]
     assert r.switches == ()
-    # The run jumps implausibly far: it starts a new track and the switch is recorded.
-    r = step_boxes(t, 11, [box(600, 500)], run_ids=np.array([7]))
+    # A tracker that does not rejoin runs: a run jumping beyond every gate starts a new track,
+    # and the switch is recorded.
+    old = MultiObjectTracker(TrackerParams(run_rejoin=False))
+    for f in range(11):
+        step_boxes(old, f, [box(100, 100), box(160, 100)] if f < 10 else [box(150, 100)],
+                   run_ids=np.array([7, -1] if f < 10 else [7]))
+    r = step_boxes(old, 11, [box(600, 500)], run_ids=np.array([7]))
     new = int(r.det_track[0])
     assert new not in (a, b)
     assert len(r.switches) == 1
     sw = r.switches[0]
     assert (sw.frame, sw.run_id, sw.from_track, sw.to_track) == (11, 7, a, new)
-    assert t.run_of(new) == 7 and t.run_of(a) == -1
+    assert old.run_of(new) == 7 and old.run_of(a) == -1
+    # By default the run moved further than the motion model allows, onto nothing: it is still
+    # its object, re-initialised there, confirmed, with no switch.
+    r = step_boxes(t, 11, [box(600, 500)], run_ids=np.array([7]))
+    assert r.det_track.tolist() == [a] and r.switches == () and r.born.size == 0
+    np.testing.assert_allclose(t.state_of(a)[0][:4], [600, 500, 40, 40])
+    np.testing.assert_array_equal(t.state_of(a)[0][4:], 0.0)
+    # The run lands on the other object's track: it jumped to it, and the switch is recorded.
+    r = step_boxes(t, 12, [box(160, 100)], run_ids=np.array([7]))
+    assert r.det_track.tolist() == [b]
+    assert [(w.run_id, w.from_track, w.to_track) for w in r.switches] == [(7, a, b)]
 
 
 def test_tracker_runs_the_kalman_functions_bit_for_bit() -> None:
@@ -168,8 +183,13 @@ def test_checkpoint_written_before_the_roles_refactor_loads() -> None:
     # (one integer table per track then), and what that tracker did in the 20 frames after.
     d = json.loads((Path(__file__).parent / "data" / "tracker_state_v1.json").read_text())
     t = MultiObjectTracker.from_state(d["state"])
-    for k, v in t.to_state().items():
-        np.testing.assert_array_equal(np.asarray(v), np.asarray(d["state"][k]), err_msg=k)
+    new = t.to_state()
+    # parameters added since resume as that code ran: every run box needed three hits, no
+    # run was rejoined
+    assert set(new) - set(d["state"]) == {"param.run_birth_hits", "param.run_rejoin"}
+    assert (new["param.run_birth_hits"], new["param.run_rejoin"]) == (3, False)
+    for k, v in d["state"].items():
+        np.testing.assert_array_equal(np.asarray(new[k]), np.asarray(v), err_msg=k)
     assert t.frozen.sum() == 1
     for a in d["after"]:
         r = t.step(a["frame"], np.array(a["boxes"]), np.array(a["scores"]), labels=a["labels"],
@@ -234,11 +254,14 @@ def test_class_logp_closed_form() -> None:
     for f, w in enumerate(labels):
         r = t.step(f, np.array([box(100, 100)]), np.array([0.9]), labels=[w])
     lp = t.class_logp(int(r.det_track[0]))
-    # Likelihoods: cup 0.8^3 (0.02)^1, bowl 0.8 (0.02)^3, normalised over {cup, bowl}.
+    # Likelihoods: cup 0.8^3 (0.02)^1, bowl 0.8 (0.02)^3, each of the 9 classes nobody named
+    # (11 in all: the label and its 10 alternatives) 0.02^4; normalised over the 11.
     lc, lb = 3 * math.log(0.8) + math.log(0.02), math.log(0.8) + 3 * math.log(0.02)
-    norm = np.logaddexp(lc, lb)
+    lu = 4 * math.log(0.02)
+    norm = np.logaddexp.reduce([lc, lb, math.log(9) + lu])
     assert lp["cup"] == pytest.approx(lc - norm, abs=1e-12)
     assert lp["bowl"] == pytest.approx(lb - norm, abs=1e-12)
+    assert t.class_unlisted_logp(int(r.det_track[0])) == pytest.approx(lu - norm, abs=1e-12)
     assert t.vocabulary == ("cup", "bowl")
 
 
@@ -367,3 +390,19 @@ def test_invalid_input_raises_named_errors() -> None:
     with pytest.raises(TrackerError, match="version"):
         MultiObjectTracker.from_state({**t.to_state(), "version": 99})
     assert issubclass(TrackerError, ValueError)
+
+
+def test_a_run_never_takes_a_track_another_live_run_follows() -> None:
+    # Run 0 follows an object at (100, 100); run 1, prompted on another object, reports a box
+    # 30 px away two frames later, well inside the motion gate of run 0's track.
+    t = MultiObjectTracker()
+    a = int(step_boxes(t, 0, [box(100, 100)], run_ids=np.array([0])).det_track[0])
+    shared = MultiObjectTracker()
+    step_boxes(shared, 0, [box(100, 100)], run_ids=np.array([0]))
+    # without saying run 0 is still live, the nearby box is taken for run 0's object
+    assert step_boxes(shared, 2, [box(130, 100)], run_ids=np.array([1])).det_track.tolist() == [a]
+    r = t.step(2, np.array([box(130, 100)]), np.array([0.9]), run_ids=np.array([1]),
+               live_runs=np.array([0, 1]))
+    (b,) = r.det_track.tolist()
+    assert b != a and b in r.born.tolist()
+    assert t.run_of(a) == 0 and t.run_of(b) == 1 and r.switches == ()

@@ -1,0 +1,195 @@
+"""The belief on single-object runs alone (G2TR's calls, no detector stream).
+
+A SAM 2 run that looked at every 5th frame and held its box in between, a run that ends with
+its object in view before the video does, a run that loses its object, and an occluder answer
+that names a holder the geometry alone would not: each checked by hand.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from g2tr_belief import Belief
+from g2tr_belief.containment import GONE, IN_PLACE, ContainmentParams, infer_holders
+from g2tr_belief.measurements import MeasurementBuilder
+from g2tr_belief.observations import (
+    ClassAnswer,
+    Detections,
+    LogError,
+    ObservationLog,
+    Occluder,
+    Track,
+    VideoInfo,
+)
+from g2tr_belief.query import parse_instruction
+from g2tr_belief.stitching import split_jumps
+
+FPS = 10.0
+N = 60
+CUP = [100.0, 100.0, 140.0, 140.0]
+
+
+def _held_run(start: int, boxes_at, sampled, source: str = "sam2") -> Track:
+    """A run from ``start`` to the last sampled frame, each sampled frame's box (or None)
+    held until the next sample, as the G2TR pipeline writes it."""
+    rows = []
+    last = None
+    for f in range(start, sampled[-1] + 1):
+        if f in sampled:
+            last = boxes_at(f)
+        rows.append([np.nan] * 4 if last is None else last)
+    return Track(source=source, start_frame=start, boxes=np.array(rows),
+                 extra={"step": "track", "sampled_frames": list(sampled)})
+
+
+def _video(n: int = N) -> VideoInfo:
+    return VideoInfo(source="video", fps=FPS, size=(640, 480), n_frames=n)
+
+
+def test_looked_frames_are_the_sampled_ones() -> None:
+    run = _held_run(10, lambda f: CUP, [10, 15, 20])
+    assert run.looked.tolist() == [f in (10, 15, 20) for f in range(10, 21)]
+    plain = Track(source="sam2", start_frame=0, boxes=np.array([CUP, CUP]))
+    assert plain.looked.tolist() == [True, True]
+    with pytest.raises(LogError, match="sampled_frames"):
+        Track(source="sam2", start_frame=0, boxes=np.array([CUP]), extra={"sampled_frames": "x"})
+
+
+def test_only_the_sampled_frames_become_measurements() -> None:
+    mb = MeasurementBuilder(run_match_iou=0.5)
+    mb.add(_held_run(10, lambda f: [100.0 + f, 100.0, 140.0 + f, 140.0], [10, 15, 20]))
+    frames = [m.frame for m in mb.due(30, saw_dense=False)]
+    assert frames == [10, 15, 20]
+
+
+def test_run_losses_name_the_last_sighting_and_the_first_empty_look() -> None:
+    mb = MeasurementBuilder(run_match_iou=0.5)
+    mb.add(_held_run(0, lambda f: CUP if f < 20 else None, [0, 5, 10, 15, 20, 25]))
+    mb.add(_held_run(0, lambda f: CUP, [0, 5, 10]))  # still in view at its last look
+    (loss,) = mb.run_losses()
+    assert (loss.last_seen, loss.lost) == (15, 20)
+    np.testing.assert_array_equal(loss.box, CUP)
+
+
+def test_a_one_frame_run_at_the_end_is_the_answer() -> None:
+    """G2TR grounded the cup on the last frames and SAM 2 had one frame left to run on."""
+    box = [456.0, 283.0, 496.0, 332.0]
+    recs = (ClassAnswer(source="gpt-4o", question="which object?", label="medicine"),
+            Detections(source="gdino", frame=58, boxes=np.array([box]), scores=np.array([0.67]),
+                       labels=("medicine",), phrase="medicine", extra={"step": "ground"}),
+            _held_run(58, lambda f: box, [58]))
+    post = Belief.from_log(ObservationLog(video=_video(), records=recs)).posterior(
+        "Get me the medicine")
+    np.testing.assert_allclose(post.box, box)
+    assert post.p > 0.9
+
+
+def test_a_run_that_still_had_it_at_its_last_look_leaves_it_in_place() -> None:
+    """The run stopped before the video's end with the cup in view: nobody looked since, so it
+    is where it was last seen, not half gone."""
+    recs = (_held_run(10, lambda f: CUP, list(range(10, 56, 5))),)
+    b = Belief.from_log(ObservationLog(video=_video(), records=recs))
+    assert b.holders() == {}
+    post = b.posterior("Give me the cup")
+    np.testing.assert_allclose(post.box, CUP)
+
+
+def test_a_run_that_lost_it_hardens_the_hand_over(make_view) -> None:
+    frames = np.arange(0, 41)
+    ball = make_view(1, frames, CUP, seen=frames <= 15, classes={"sponge": 1.0})
+    cup = make_view(2, frames, [90.0, 90.0, 150.0, 150.0], classes={"cup": 1.0})
+    no_dense = np.zeros(0, dtype=np.int64)
+    # without the loss nobody looked for the sponge after frame 15: no holder belief
+    assert infer_holders([ball, cup], no_dense, FPS, end_frame=40) == {}
+    hb = infer_holders([ball, cup], no_dense, FPS, end_frame=40,
+                       run_losses=[(15, 20, np.array(CUP))])[1]
+    p = ContainmentParams()
+    # the cup covers the whole sponge: weight 1 x container 3 x p_real(41 sightings), so gone
+    # drops to p_gone_when_covered; held 0.75, in place 0.15 x p_run_lost (one run lost it)
+    w = {2: 0.75, IN_PLACE: 0.15 * p.p_run_lost, GONE: 0.02}
+    z = sum(w.values())
+    assert {h.holder: h.p for h in hb.hypotheses} == pytest.approx(
+        {k: v / z for k, v in w.items()}, rel=1e-9)
+    assert hb.log_evidence == {"a tracker run lost it (runs)": 1.0}
+    # a loss of another object's run (its last box elsewhere) says nothing of the sponge
+    assert infer_holders([ball, cup], no_dense, FPS, end_frame=40,
+                         run_losses=[(15, 20, np.array([400.0, 400.0, 440.0, 440.0]))]) == {}
+
+
+def test_an_occluder_answer_names_a_holder_the_geometry_missed(make_view) -> None:
+    frames = np.arange(0, 41)
+    sponge = make_view(1, frames, CUP, seen=frames <= 15, classes={"sponge": 1.0})
+    # a cup up and to the left: a quarter of the sponge under it (below min_overlap 0.3)
+    cup_box = [80.0, 80.0, 120.0, 120.0]
+    cup = make_view(2, frames, cup_box, classes={"cup": 1.0})
+    loss = [(15, 20, np.array(CUP))]
+    none = np.zeros(0, dtype=np.int64)
+    plain = infer_holders([sponge, cup], none, FPS, end_frame=40, run_losses=loss)[1]
+    assert {h.holder for h in plain.hypotheses} == {IN_PLACE, GONE}
+    hb = infer_holders([sponge, cup], none, FPS, end_frame=40, run_losses=loss,
+                       occluders=[(16, np.array(cup_box))])[1]
+    p = ContainmentParams()
+    p_real = 1 - math.exp(-41 / 3)
+    held = p.occluder_named_overlap * p.container_weight * p_real
+    # the named holder takes the held share (1 - p_gone - p_in_place); a cup over a quarter of
+    # it is no cover, so gone keeps p_gone; then the answer: x 0.75 named, x 0.25 / 2 others
+    w = {2: (1 - 0.1 - 0.15) * 0.75, IN_PLACE: 0.15 * p.p_run_lost * 0.125, GONE: 0.1 * 0.125}
+    assert held < p.well_inside * p.container_weight
+    z = sum(w.values())
+    assert {h.holder: h.p for h in hb.hypotheses} == pytest.approx(
+        {k: v / z for k, v in w.items()}, rel=1e-9)
+
+
+def test_a_run_carrying_its_object_fast_is_one_object_a_teleport_is_two(make_view) -> None:
+    f = np.array([0, 5, 10, 15])
+    boxes = np.array([CUP, CUP, [220.0, 100.0, 260.0, 140.0], [220.0, 100.0, 260.0, 140.0]])
+    tv = make_view(1, f, boxes)
+    runs = np.array([3, 3, 3, 3])
+    # 120 px = 3 sizes in 0.5 s: 6 sizes/s, a hand carrying it; without the run a jump
+    assert len(split_jumps(tv, FPS, next_id=9)) == 2
+    assert len(split_jumps(tv, FPS, next_id=9, runs=runs)) == 1
+    # the same 3 sizes in one frame (30 sizes/s): the run jumped to another object
+    fast = make_view(1, np.array([0, 1, 2, 3]), boxes)
+    assert len(split_jumps(fast, FPS, next_id=9, runs=runs)) == 2
+    # sightings of two runs are cut as before
+    assert len(split_jumps(tv, FPS, next_id=9, runs=np.array([3, 3, 4, 4]))) == 2
+
+
+def test_a_label_nobody_used_is_not_impossible() -> None:
+    """The grounder, asked for a "bottle", boxed the can: a track labelled "bottle" once is
+    still possibly the can the user asks for."""
+    box = [100.0, 100.0, 140.0, 160.0]
+    recs = (Detections(source="gdino", frame=5, boxes=np.array([box]), scores=np.array([0.5]),
+                       labels=("bottle",), phrase="bottle", extra={"step": "ground"}),
+            _held_run(5, lambda f: box, [5, 10]))
+    b = Belief.from_log(ObservationLog(video=_video(12), records=recs))
+    b.advance()
+    (tv,) = b.track_views()
+    # one label of accuracy 0.8 among 10 alternatives: bottle 40, each of 10 others 1
+    assert tv.class_p("bottle") == pytest.approx(40 / 50, rel=1e-9)
+    assert tv.class_p("can") == pytest.approx(1 / 50, rel=1e-9)
+
+
+@pytest.mark.parametrize("text, cls", [("Can you find the box?", "box"),
+                                       ("Could you pass me the red cup?", "cup"),
+                                       ("Can I have the bowl I moved?", "bowl"),
+                                       ("Hand me the can", "can")])
+def test_a_polite_question_is_not_a_can(text: str, cls: str) -> None:
+    assert parse_instruction(text).object_class == cls
+
+
+def test_occluder_record_feeds_the_hand_over() -> None:
+    """End to end: the run loses the sponge, the re-prompt names the cup and tracks it."""
+    sponge = [190.0, 98.0, 250.0, 135.0]
+    cup = [140.0, 53.0, 211.0, 124.0]
+    recs = (ClassAnswer(source="gpt-4o", question="which object?", label="sponge"),
+            Detections(source="gdino", frame=10, boxes=np.array([sponge]), scores=np.array([0.5]),
+                       labels=("sponge",), phrase="sponge", extra={"step": "ground"}),
+            _held_run(10, lambda f: sponge if f < 20 else None, list(range(10, 56, 5))),
+            Occluder(source="gpt-4o", frame=12, question="Where did it go?", box=tuple(cup)),
+            _held_run(12, lambda f: cup, list(range(12, 58, 5))))
+    post = Belief.from_log(ObservationLog(video=_video(), records=recs)).posterior(
+        "Give me the sponge")
+    np.testing.assert_allclose(post.box, cup, atol=0.05)  # the cup track's filtered box
+    assert post.candidates[0].carrier != post.candidates[0].id
