@@ -22,16 +22,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.special import logsumexp
 
 from .answer_set import AnswerSet
-from .containment import GONE, HolderBelief, carrier_distribution
+from .containment import GONE, Holder, HolderBelief, carrier_distribution
 from .event_time import interval_logmass, normalise
-from .geometry import box_area, box_gap, box_iou, iou_matrix
+from .geometry import box_area, box_gap, box_iou, iou_matrix, overlap_fraction
 from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
@@ -69,6 +69,13 @@ class PosteriorParams:
     same_event_overlap: float = 0.5  # share of the shorter span: two segments are one event
     none_window_s: float = 0.5  # s: how near the time answers' mode "no segment" puts the event
     hidden_gap_s: float = 1.5  # s: sightings this far apart: the object was hidden between
+    # "the ball in the brown cup": the user's word for where it is. A holder hypothesis the
+    # words do not fit keeps this share; a track the words fit that no hypothesis proposed
+    # holds it with this prior (the geometry missed the hand-over); a visible object counts as
+    # in a track that covers this share of its box.
+    inside_eps: float = 0.01
+    inside_new_holder: float = 0.1
+    inside_overlap: float = 0.5
     handover_s: float = 0.5  # s: one track's segment ends, another's begins: one event's fragments
 
 
@@ -243,6 +250,56 @@ def _words_match(tv: TrackView, words: str, p: PosteriorParams | None = None) ->
     for a in attrs:
         s *= max(tv.colors.get(a, 0.0), p.words_colour_floor) if tv.colors else p.words_unknown
     return s
+
+
+def inside_evidence(ref: str, tracks: Sequence[TrackView], holders: Mapping[int, HolderBelief],
+                    frame: int, p: PosteriorParams | None = None
+                    ) -> tuple[NDArray[np.float64], dict[int, HolderBelief]]:
+    """What "the X in the ``ref``" says, for every track ``j``: ``log p(words | j)`` and the
+    holder beliefs given the words.
+
+    A hidden ``j``'s holder hypotheses are weighed by how well each holder fits ``ref``
+    (``_words_match`` relative to the best fit, ``inside_eps`` for *gone* and *in place*);
+    tracks that fit and that no hypothesis named join with prior ``inside_new_holder``. The
+    likelihood is the hypotheses' total weight afterwards. A ``j`` seen at ``frame`` is in a
+    track covering ``inside_overlap`` of its box there (likelihood its fit), else ``inside_eps``.
+    """
+    p = p or PosteriorParams()
+    fit = {tv.id: _words_match(tv, ref, p) for tv in tracks}
+    top = max(fit.values(), default=0.0)
+    n = len(tracks)
+    if top <= 0:
+        return np.zeros(n), dict(holders)
+    like = {k: v / top for k, v in fit.items()}
+    ll = np.zeros(n)
+    out = dict(holders)
+    for i, tv in enumerate(tracks):
+        hb = holders.get(tv.id)
+        if hb is None:
+            box = tv.box_at(frame)
+            inside = 0.0
+            if box is not None:
+                for o in tracks:
+                    ob = o.box_at(frame)
+                    if o.id != tv.id and ob is not None and o.seen_near(frame, 0) and \
+                            overlap_fraction(box, ob) >= p.inside_overlap:
+                        inside = max(inside, like[o.id])
+            ll[i] = math.log(max(inside, p.inside_eps))
+            continue
+        w: dict[tuple[int | str, str], float] = {}
+        for h in hb.hypotheses:
+            lk = like.get(h.holder, 0.0) if isinstance(h.holder, int) else 0.0
+            w[(h.holder, h.kind)] = w.get((h.holder, h.kind), 0.0) + h.p * max(lk, p.inside_eps)
+        named = {h.holder for h in hb.hypotheses}
+        for k, lk in like.items():
+            if k != tv.id and k not in named and lk > p.inside_eps:
+                w[(k, "in")] = p.inside_new_holder * lk
+        z = sum(w.values())
+        ll[i] = math.log(z)
+        out[tv.id] = replace(hb, hypotheses=tuple(sorted(
+            (Holder(k, v / z, kind) for (k, kind), v in w.items()), key=lambda h: -h.p)),
+            log_evidence={**hb.log_evidence, f"in '{ref}' (words)": 1.0})
+    return ll, out
 
 
 def _contains_loglik(ref: str, tracks: Sequence[TrackView],
@@ -765,6 +822,9 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         if rel.kind == "contains" and isinstance(rel.ref, str) and n:
             contributions[f"holds '{rel.ref}'"] = _contains_loglik(rel.ref, tracks, holders,
                                                                    p=p, table=table)
+        elif rel.kind == "in" and isinstance(rel.ref, str) and n:
+            contributions[f"in '{rel.ref}'"], holders = inside_evidence(rel.ref, tracks,
+                                                                        holders, frame, p)
     id_ll = np.zeros(n)
     for v in contributions.values():
         id_ll = id_ll + v

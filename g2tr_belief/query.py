@@ -32,7 +32,8 @@ ROLES: tuple[str, ...] = ("object", "target")
 @dataclass(frozen=True, slots=True)
 class Relation:
     """A constraint to another object or event: ``kind`` in ``near``, ``replaced``, ``source``,
-    ``contains`` (the wanted object holds or covers ``ref``), ``after``, ``before``, ``partner``
+    ``contains`` (the wanted object holds or covers ``ref``), ``in`` (the wanted object is in or
+    under ``ref``: "the ball in the brown cup"), ``after``, ``before``, ``partner``
     (the other participant of the event is ``ref``: "everything I put in *the box*", "the cups I
     covered *the balls* with"; read by the answer set of a plural request); ``ref`` the other
     object's words or a sub-query."""
@@ -196,6 +197,11 @@ _VERB_RULES: tuple[tuple[str, str, str], ...] = (
     (r"\b(placed|put down|set down|kept|put)\b", "place", "object"),
     (r"\b(holding|held|picked up|grabbed)\b", "hold", "object"),
 )
+
+#: "the ball (that is) in the brown cup": where the wanted object is, in words.
+_INSIDE = re.compile(r"\b(that is |which is |that's |now )?(in|inside|within|under|underneath|"
+                     r"beneath|covered by|hidden (in|under|by)) (?:the |a |my |your )"
+                     r"([a-z]+(?: [a-z]+)?)")
 
 _ORDINALS = ((r"\b(first|earliest)\b", 1), (r"\bsecond\b", 2), (r"\bthird\b", 3),
              (r"\b(last|latest|just|most recently|recently)\b", -1))
@@ -363,6 +369,9 @@ def parse_instruction(text: str) -> Query:
         relations.append(Relation("contains", holds.group(3)))
         if verb == "hold" and holds.group(1) in ("holding",):
             verb = None
+    inside = _INSIDE.search(obj_part or body) or (_INSIDE.search(body) if cls else None)
+    if inside and _noun_phrase(inside.group(4))[0] is not None:
+        relations.append(Relation("in", inside.group(4).strip()))
     pour_src = re.search(r"\bpoured from (the |a )?([a-z ]+?)$", head)
     if pour_src and verb == "pour" and role == "target":
         relations.append(Relation("source", pour_src.group(2).strip()))

@@ -193,3 +193,49 @@ def test_occluder_record_feeds_the_hand_over() -> None:
         "Give me the sponge")
     np.testing.assert_allclose(post.box, cup, atol=0.05)  # the cup track's filtered box
     assert post.candidates[0].carrier != post.candidates[0].id
+
+
+@pytest.mark.parametrize("text, cls, ref", [
+    ("Point to the ball that is in the brown cup", "ball", "brown cup"),
+    ("Hand me the cube in the orange cup", "cube", "orange cup"),
+    ("Pick up the pen inside the red box please", "marker", "red box"),
+    ("Give me the apple that is under the yellow bowl", "apple", "yellow bowl"),
+])
+def test_where_the_user_says_it_is_is_a_relation(text: str, cls: str, ref: str) -> None:
+    q = parse_instruction(text)
+    assert q.object_class == cls
+    assert [(r.kind, r.ref) for r in q.relations if r.kind == "in"] == [("in", ref)]
+
+
+@pytest.mark.parametrize("text", ["Hand me the cloth in the left corner",
+                                  "Give me the cloth I wiped the table with in the morning"])
+def test_in_a_place_that_is_no_object_is_no_relation(text: str) -> None:
+    assert all(r.kind != "in" for r in parse_instruction(text).relations)
+
+
+def test_the_users_words_put_a_vanished_ball_in_the_cup_they_name(make_view) -> None:
+    """The geometry lost the ball on its way (gone 0.9, in place 0.1); the user says it is in
+    the brown cup: the brown cup holds it, weighed by hand."""
+    from g2tr_belief.containment import Holder, HolderBelief
+    from g2tr_belief.posterior import PosteriorParams, inside_evidence
+
+    frames = np.arange(0, 41)
+    ball = make_view(1, frames, CUP, seen=frames <= 10, classes={"ball": 1.0})
+    brown = make_view(2, frames, [300.0, 100.0, 360.0, 160.0], classes={"cup": 1.0},
+                      colors={"brown": 1.0})
+    orange = make_view(3, frames, [400.0, 100.0, 460.0, 160.0], classes={"cup": 1.0},
+                       colors={"orange": 1.0})
+    hb = HolderBelief(track=1, hypotheses=(Holder(GONE, 0.9), Holder(IN_PLACE, 0.1)), since=10)
+    pp = PosteriorParams()
+    ll, out = inside_evidence("brown cup", [ball, brown, orange], {1: hb}, 40, pp)
+    # fits: brown 1 (relative), orange 0.03 / 1 (colour floor); gone and in place x eps
+    w = {(GONE, "in"): 0.9 * pp.inside_eps, (IN_PLACE, "in"): 0.1 * pp.inside_eps,
+         (2, "in"): pp.inside_new_holder * 1.0,
+         (3, "in"): pp.inside_new_holder * pp.words_colour_floor}
+    z = sum(w.values())
+    assert ll[0] == pytest.approx(math.log(z), rel=1e-12)
+    assert {(h.holder, h.kind): h.p for h in out[1].hypotheses} == pytest.approx(
+        {k: v / z for k, v in w.items()}, rel=1e-12)
+    assert out[1].hypotheses[0].holder == 2
+    # the cups are seen at the end and in nothing: the words fit them only at eps
+    assert ll[1] == pytest.approx(math.log(pp.inside_eps)) and 2 not in out
