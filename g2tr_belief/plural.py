@@ -156,13 +156,17 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
             # a mover that stopped beside two or more objects made that many trips there and
             # back (a bottle poured into two cups in one motion): its back and forth is not a rub
             shaped = replace(shaped, reversals=0)
-        odds = prior * verb_likelihood(shaped, query.verb, table=table) / pp.other_shape * \
-            time_lr(s, time_answers, fps, n_frames, post.pad_s)
-        pi = odds / (1.0 + odds)
+        shape = prior * verb_likelihood(shaped, query.verb, table=table) / pp.other_shape
+        stops = visited(s, by_id, fps, pp) if query.role == "target" and \
+            s.partner_kind == "beside" else {}
+        whole = time_lr(s, time_answers, fps, n_frames, post.pad_s)
         for j, r in roles.items():
             if j not in chances or r <= 0:
                 continue
-            q = pi * r
+            # a stop beside a receiver is its own pour: its time is the stop's, not the trip's
+            tl = time_lr(replace(s, start=stops[j][1], end=stops[j][2]), time_answers, fps,
+                         n_frames, post.pad_s) if j in stops else whole
+            q = shape * tl / (1.0 + shape * tl) * r
             for ref in partners:
                 q *= _other_fit(s, j, query, ref, by_id, pp)
             chances[j].append((min(q, 1.0), s.start, s.end))
@@ -253,17 +257,17 @@ def _roles(seg: Segment, query: Query, by_id: Mapping[int, TrackView], fps: floa
     roles = role_distribution(seg, query.verb, query.role, table=table)
     if query.role != "target" or seg.partner_kind != "beside" or not seg.partners:
         return roles
-    out = visited(seg, by_id, fps, pp)
+    out = {k: v[0] for k, v in visited(seg, by_id, fps, pp).items()}
     out[seg.track] = roles.get(seg.track, 0.0)
     return out
 
 
 def visited(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
-            pp: PluralParams) -> dict[int, float]:
-    """Track id -> chance that the moving track of ``seg`` stopped beside it: ``1 -
-    exp(-n / (dwell_s fps))`` with ``n`` the frames of the segment at which the mover, away from
-    where it started by more than its size, was within ``beside_sizes`` of its size of the
-    other's box."""
+            pp: PluralParams) -> dict[int, tuple[float, int, int]]:
+    """Track id -> (chance that the moving track of ``seg`` stopped beside it, the first and
+    the last frame it was beside it): the chance is ``1 - exp(-n / (dwell_s fps))`` with ``n``
+    the frames of the segment at which the mover, away from where it started by more than its
+    size, was within ``beside_sizes`` of its size of the other's box."""
     tv = by_id.get(seg.track)
     if tv is None:
         return {}
@@ -274,6 +278,7 @@ def visited(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
     c0 = np.array([(b0[0] + b0[2]) / 2, (b0[1] + b0[3]) / 2])
     size = max(seg.size, 1.0)
     n: dict[int, int] = {}
+    span: dict[int, tuple[int, int]] = {}
     for f in frames:
         b = tv.box_at(f)
         if b is None or np.hypot(*(np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2]) - c0)) \
@@ -283,7 +288,9 @@ def visited(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
             ob = other.box_at(f) if k != seg.track else None
             if ob is not None and box_gap(b, ob) <= pp.beside_sizes * size:
                 n[k] = n.get(k, 0) + 1
-    return {k: 1.0 - math.exp(-c / max(pp.dwell_s * fps, 1e-9)) for k, c in n.items()}
+                span[k] = (span.get(k, (f, f))[0], f)
+    return {k: (1.0 - math.exp(-c / max(pp.dwell_s * fps, 1e-9)), *span[k])
+            for k, c in n.items()}
 
 
 def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ...] | None],

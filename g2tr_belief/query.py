@@ -404,6 +404,12 @@ _PARTNER_RULES: tuple[tuple[str, str, str], ...] = (
      "target"),
     (r"\b(?:covered|used to cover|put over) (?:the |a |my )([a-z]+(?: [a-z]+)?)(?: with)?$",
      "cover", "object"),
+    # the other participant unnamed: "everything I stacked something on"
+    (r"\b(?:put|placed|dropped|kept|set) (?:something|things|stuff|it) (?:in|into|inside)$",
+     "put_in", "target"),
+    (r"\b(?:stacked|put|placed|set) (?:something|things|stuff|it) on(?: top)?$", "stack",
+     "target"),
+    (r"\bcovered (?:something|things|stuff|it) with$", "cover", "object"),
 )
 
 
@@ -416,18 +422,21 @@ def _plural_reading(head: str, verb: str | None, role: str, ordinal: int | None,
     ordinals do not apply ("all the cups I moved last" asks for every cup moved)."""
     found = partner_reading(head)
     if found is not None:
-        return found[0], found[1], None, relations + [found[2]]
+        return found[0], found[1], None, relations + ([found[2]] if found[2] else [])
     return verb, role, None, relations
 
 
-def partner_reading(text: str) -> tuple[str, str, Relation] | None:
+def partner_reading(text: str) -> tuple[str, str, Relation | None] | None:
     """``(verb, role, Relation("partner", words))`` when the clause ends naming the event's
     other participant ("... I put in the box" -> ``("put_in", "object", partner 'box')``),
-    else ``None``."""
+    ``(verb, role, None)`` when it ends with an unnamed one ("... I stacked something on" ->
+    ``("stack", "target", None)``), else ``None``."""
     clause = re.sub(r"[,.?!]+|\bplease\b", " ", text.lower())
     clause = " ".join(clause.split())
     for pat, v, r in _PARTNER_RULES:
         m = re.search(pat, clause)
+        if m and not m.groups():
+            return v, r, None
         if m and _noun_phrase(m.group(1))[0] is not None:
             return v, r, Relation("partner", m.group(1))
     return None

@@ -926,8 +926,13 @@ def parse_detailed(text: str, vocabulary: tuple[str, ...] | None = None) -> Pars
         # I put in the box"); ordinals do not apply ("all the cups I moved last": every cup)
         ordinal = None
         partner = partner_reading(head_text)
-        if partner is not None and not any(r.kind == "partner" for r in relations):
+        if partner is not None and partner[2] is not None and \
+                not any(r.kind == "partner" for r in relations):
             relations.append(partner[2])
+        if partner is not None:
+            # where the other participant's phrase stands decides the role ("everything I
+            # stacked something on": the bases), over the lexicon's reading of the verb alone
+            rs = [(partner[0], partner[1], 1.0)]
     held = _CONTAINS.search(head_text)
     if held and not any(r.kind == "contains" for r in relations):
         # "the tumbler that has the dice under it": the rules know only the catalogue's words

@@ -809,6 +809,7 @@ class _PluralDesc:
     noun: str | None
     rest: str
     members: frozenset[int]
+    verb: str | None = None  # the verb of the events it names (None: by class alone)
 
 
 def _plural_descs(f: _Facts, rng: np.random.Generator) -> list[_PluralDesc]:
@@ -843,11 +844,11 @@ def _plural_descs(f: _Facts, rng: np.random.Generator) -> list[_PluralDesc]:
                 continue
             seen.add((text, doers))
             if len(doers) >= 2:
-                out.append(_PluralDesc(None, f"I {text}", doers))
+                out.append(_PluralDesc(None, f"I {text}", doers, verb))
             for cls in sorted({f.cls[x] for x in doers}):
                 m = frozenset(x for x in doers if f.cls[x] == cls)
                 if len(m) >= 2:
-                    out.append(_PluralDesc(cls, f"I {text}", m))
+                    out.append(_PluralDesc(cls, f"I {text}", m, verb))
     return out
 
 
@@ -902,9 +903,10 @@ def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None
     request), with objects of their class left alone and up to two other actions. The other
     actions never touch a member (a member taken out of the box again would make "everything I
     put in the box" ambiguous), never do the members' verb to an object of their class, and
-    beside a verb of moving
-    (move, push, pick_place, drop) none of them moves anything (a push beside "the things I
-    dropped"): a track's shape cannot tell those apart, only an answer's time could."""
+    beside a verb of moving (move, push, pick_place, drop) they only wipe or pour (a push or a
+    stack beside "the things I dropped" is a carry too: a track's shape cannot tell those
+    apart, only an answer's time could). The request describes the members through the scene's
+    verb (or their class alone), never through the other actions."""
     g = _Gen(rng)
     verb = PLURAL_VERBS[int(rng.choice(len(PLURAL_VERBS),
                                        p=np.array(_PLURAL_WEIGHTS) / sum(_PLURAL_WEIGHTS)))]
@@ -951,8 +953,9 @@ def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None
                 if touched & set(str(m) for m in members):
                     return False  # taking a member out again would blur what was "put in"
                 same = any(x is not None and g.cls(x) == cls for x in touched)
-                if verb in _MOVE_FAMILY and a["verb"] in _MOVE_FAMILY:
-                    return False  # "the things I dropped" beside a push: told apart by time only
+                if verb in _MOVE_FAMILY and a["verb"] not in ("wipe", "pour"):
+                    return False  # "the things I dropped" beside a push or a stack: the tracks
+                    # show a carry either way, told apart by an answer's time only
                 return not (same and (verb is None or a["verb"] == verb))
             a = _forced(g, str(rng.choice(verbs)), other_ok, tries=20)
             if a is None:
@@ -988,7 +991,7 @@ def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None
 def _pick_plural_query(world: World, verb: str | None, rng: np.random.Generator
                        ) -> dict[str, Any] | None:
     f = _Facts(world)
-    descs = [d for d in _plural_descs(f, rng) if (verb is None) == (d.rest == "")]
+    descs = [d for d in _plural_descs(f, rng) if d.verb == verb]
     if not descs:
         return None
     d = descs[int(rng.integers(len(descs)))]

@@ -32,6 +32,8 @@ PARSES = [
     ("Give me every ball I covered with a cup", ALL, "cover", "target", "ball", "cup"),
     ("the glasses I filled", ALL, "pour", "target", "cup", None),
     ("Get me the jars I switched around", ALL, "swap", "object", None, None),
+    ("Grab everything I stacked something on, please", ALL, "stack", "target", None, None),
+    ("Give me the two cups I covered something with", 2, "cover", "object", "cup", None),
 ]
 
 

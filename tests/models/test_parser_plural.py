@@ -15,6 +15,7 @@ CASES = [
     ("Hand me the coins I dropped into the piggy bank", ALL, None, None, "coin"),
     ("Bring me the thermos", None, None, "object", "thermos"),
     ("Give me the ball I put in the box", None, "put_in", "object", "ball"),
+    ("Grab all of the boxes I stacked something on", ALL, "stack", "target", "box"),
 ]
 
 
