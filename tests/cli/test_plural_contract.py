@@ -1,6 +1,9 @@
 """Contract: a singular request prints the same ``g2tr ground --json`` object as before plurals
 (``tests/data/golden/ground_singular.json``, written by the CLI before ``Query.count`` existed),
-and only a plural request adds ``answers`` / ``answers_p``."""
+and only a plural request adds ``answers`` / ``answers_p``.
+
+An engine change that moves these answers on purpose rewrites the file with
+``PYTHONPATH=. python tests/cli/test_plural_contract.py --write`` (and says so in its commit)."""
 
 import json
 import math
@@ -55,3 +58,19 @@ def test_plural_request_adds_answers_and_keeps_the_contract_keys(capsys):
     assert [a["p"] for a in d["answers"]] == [1.0, 1.0, 1.0]
     assert d["box"] == d["answers"][0]["box"] and d["p"] == d["answers"][0]["p"]
     assert d["answers_p"] == 1.0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import subprocess
+    import sys
+
+    if sys.argv[1:] != ["--write"]:
+        raise SystemExit("usage: python tests/cli/test_plural_contract.py --write")
+    out = {}
+    for key in GOLDEN:
+        name, instruction = key.split("|", 1)
+        r = subprocess.run([sys.executable, "-m", "experiments.cli", "ground",
+                            str(DATA / f"{name}.jsonl"), "--instruction", instruction, "--json"],
+                           capture_output=True, text=True, check=True)
+        out[key] = json.loads(r.stdout)
+    (DATA / "golden" / "ground_singular.json").write_text(json.dumps(out, indent=1) + "\n")
