@@ -79,6 +79,9 @@ class FrameMeasurements:
     run_ids : (N,) int: the tracker run, or detector object id, each box belongs to; -1 for none.
     live_runs : the tracker runs following their object at this frame (from their first to
         their last look), whether or not they saw it here; ``None`` when no run box is here.
+    vouched : (N,) bool: boxes that are objects, not clutter: a phrase grounder's answers where
+        no detector stream runs (the options G2TR's chooser saw), and the runs' boxes; ``None``
+        on a detector stream's frames.
     dense : a whole-image detector looked at this frame (what it did not report was not seen).
     steps : the tracker steps on this frame. A frame only a single-object run looked at says
         nothing of the other objects: with a detector stream present, the run's boxes join at
@@ -99,6 +102,7 @@ class FrameMeasurements:
     hands: tuple[list[float], ...]
     hand_detector: bool
     live_runs: NDArray[np.int64] | None = None
+    vouched: NDArray[np.bool_] | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,6 +193,7 @@ class MeasurementBuilder:
         colors: list[Colour] = []
         apps: list[list[float] | None] = []
         runs: list[int] = []
+        vouch: list[bool] = []
         hands: list[list[float]] = []
         dense = hand_detector = False
         for det in recs:
@@ -218,6 +223,7 @@ class MeasurementBuilder:
                 apps.append(ext_app[i] if isinstance(ext_app, list) and i < len(ext_app)
                             and isinstance(ext_app[i], list) else None)
                 runs.append(self._external_run(det.source, ext_ids, i))
+                vouch.append(det.phrase is not None)
         # one canonical order, whatever order the records and their boxes came in, so that
         # ties in the assignment cannot make the answer depend on it
         order = sorted(range(len(boxes)), key=lambda i: (tuple(boxes[i]), -scores[i], labels[i],
@@ -226,6 +232,7 @@ class MeasurementBuilder:
             [labels[i] for i in order]
         colors, apps, runs = [colors[i] for i in order], [apps[i] for i in order], \
             [runs[i] for i in order]
+        vouch = [vouch[i] for i in order]
         run_boxes = sorted((r for r in recs if isinstance(r, _RunBox)),
                            key=lambda r: (r.track.start_frame, r.track.boxes.tobytes(),
                                           r.track.source))
@@ -245,6 +252,7 @@ class MeasurementBuilder:
             colors.append(None)
             apps.append(None)
             runs.append(r.run_id)
+            vouch.append(True)
         B = np.array(boxes, dtype=np.float64).reshape(-1, 4)
         steps = dense or (not has_dense_source and bool(boxes))
         return FrameMeasurements(
@@ -252,7 +260,8 @@ class MeasurementBuilder:
             colors=tuple(colors), appearance=self._appearance(frame, B, apps) if steps else None,
             run_ids=np.array(runs, dtype=np.int64), dense=dense, steps=steps,
             hands=tuple(hands), hand_detector=hand_detector,
-            live_runs=self._live_runs(frame) if run_boxes else None)
+            live_runs=self._live_runs(frame) if run_boxes else None,
+            vouched=np.array(vouch, dtype=bool) if any(vouch) and not dense else None)
 
     def _live_runs(self, frame: int) -> NDArray[np.int64]:
         """The runs whose looks span ``frame`` (first to last looked frame)."""

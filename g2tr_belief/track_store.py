@@ -41,7 +41,8 @@ class TrackStoreState:
     colors : track id -> colour word -> weight of the detections that named it.
     frame_boxes : frame -> (N, 4) px, the boxes measured at each stepped frame.
     jumps : a track a run jumped to -> the track it left.
-    run_tracks : tracks that took a single-object run's detection (older checkpoints: none).
+    run_tracks : tracks that took a single-object run's or a grounder's vouched box (kept
+        however few their sightings; older checkpoints: none).
     run_sightings : track id -> frame -> the run whose box that sighting was (older: none).
     """
 
@@ -96,11 +97,13 @@ class TrackStore:
         """Step the tracker on one frame's measurements (``m.steps`` must be true)."""
         res = self.tracker.step(m.frame, m.boxes, m.scores,
                                 labels=list(m.labels), appearance=m.appearance,
-                                run_ids=m.run_ids, live_runs=m.live_runs)
+                                run_ids=m.run_ids, live_runs=m.live_runs, vouched=m.vouched)
         for sw in res.switches:
             if sw.from_track >= 0 and sw.to_track >= 0:
                 # a run left its track for another: the tracker says they are two objects
                 self._jumps[int(sw.to_track)] = int(sw.from_track)
+        if m.vouched is not None:
+            self._run_tracks.update(int(t) for t in res.det_track[m.vouched] if t >= 0)
         if (m.run_ids >= 0).any():
             own = (m.run_ids >= 0) & (m.run_ids < EXTERNAL_RUN_BASE)
             for tid, run in zip(res.det_track[own].tolist(), m.run_ids[own].tolist(), strict=True):

@@ -332,6 +332,7 @@ class _Detections(NamedTuple):
     app: FloatArray | None
     runs: IntArray | None
     live: IntArray | None = None
+    vouched: BoolArray | None = None
 
 
 class _Hypotheses(NamedTuple):
@@ -419,6 +420,7 @@ class MultiObjectTracker:
         appearance: ArrayLike | None = None,
         run_ids: ArrayLike | None = None,
         live_runs: ArrayLike | None = None,
+        vouched: ArrayLike | None = None,
     ) -> StepResult:
         """Advance to ``frame`` and assign its detections.
 
@@ -440,6 +442,9 @@ class MultiObjectTracker:
             The runs still following their object at this frame (whether or not they saw it
             here). A run's detection never goes to a track joined to another live run: two
             runs prompted apart follow two objects, however close their boxes come.
+        vouched : array_like of bool, shape (M,), optional
+            Detections the caller vouches are objects (a phrase grounder's answer where no
+            detector stream runs): one that starts a track starts it confirmed.
 
         Returns
         -------
@@ -449,6 +454,12 @@ class MultiObjectTracker:
         dets = self._detections(frame, boxes, scores, labels, appearance, run_ids)
         if live_runs is not None and dets.runs is not None:
             dets = dets._replace(live=np.asarray(live_runs, dtype=np.int64).reshape(-1))
+        if vouched is not None:
+            v = np.asarray(vouched, dtype=bool).reshape(-1)
+            if v.shape[0] != dets.z.shape[0]:
+                raise TrackerError(f"step: field 'vouched': expected {dets.z.shape[0]} flags, got "
+                                   f"{v.shape[0]}")
+            dets = dets._replace(vouched=v if v.any() else None)
         dt = frame - self._frame if self._frame >= 0 else 1
         self._frame = frame
         t = self._t
@@ -812,6 +823,8 @@ class MultiObjectTracker:
         if dets.runs is not None and self.params.run_birth_hits <= 1:
             # a single-object run is prompted with a grounded box: an object, not clutter
             t.status[np.arange(blk.start, blk.stop)[dets.runs[cand] >= 0]] = _CONF
+        if dets.vouched is not None:
+            t.status[np.arange(blk.start, blk.stop)[dets.vouched[cand]]] = _CONF
         t.hits[blk] = 1
         t.first_seen[blk] = frame
         t.last_seen[blk] = frame

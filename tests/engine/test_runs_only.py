@@ -239,3 +239,25 @@ def test_the_users_words_put_a_vanished_ball_in_the_cup_they_name(make_view) -> 
     assert out[1].hypotheses[0].holder == 2
     # the cups are seen at the end and in nothing: the words fit them only at eps
     assert ll[1] == pytest.approx(math.log(pp.inside_eps)) and 2 not in out
+
+
+def test_the_options_the_chooser_did_not_pick_stay_candidates() -> None:
+    """G2TR grounded two cups and its chooser picked the first; SAM 2 followed that one. The
+    other option is still a cup the person may mean: a candidate, weighed by the choice card."""
+    from g2tr_belief.likelihoods import Cards
+    from g2tr_belief.observations import Choice
+
+    a, b = [100.0, 100.0, 140.0, 140.0], [300.0, 100.0, 340.0, 140.0]
+    opts = np.array([a, b])
+    recs = (Detections(source="gdino", frame=10, boxes=opts, scores=np.array([0.7, 0.6]),
+                       labels=("cup", "cup"), phrase="cup", extra={"step": "ground"}),
+            Choice(source="gpt-4o", frame=10, question="which cup?", options=opts, chosen=0),
+            _held_run(10, lambda f: a, list(range(10, 56, 5))))
+    b_ = Belief.from_log(ObservationLog(video=_video(), records=recs))
+    post = b_.posterior("Give me the cup")
+    by_box = {tuple(round(x) for x in c.box): c.p for c in post.candidates if c.box is not None}
+    acc = Cards().choice.accuracy
+    # everything else about the two cups is alike: their odds are the chooser's
+    assert by_box[(100, 100, 140, 140)] / by_box[(300, 100, 340, 140)] == pytest.approx(
+        acc / (1 - acc), rel=1e-6)
+    np.testing.assert_allclose(post.box, a, atol=0.5)
