@@ -31,7 +31,7 @@ from scipy.special import logsumexp
 from .answer_set import AnswerSet
 from .containment import GONE, Holder, HolderBelief, carrier_distribution
 from .event_time import interval_logmass, normalise
-from .geometry import box_area, box_gap, box_iou, iou_matrix, overlap_fraction
+from .geometry import box_area, box_centre, box_gap, box_iou, iou_matrix, overlap_fraction
 from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
@@ -74,6 +74,14 @@ class PosteriorParams:
     # holds it with this prior (the geometry missed the hand-over); a visible object counts as
     # in a track that covers this share of its box.
     inside_eps: float = 0.01
+    # "the can to the right of the banana" (left_of / right_of / beside another object, now):
+    # the side is a logistic step of the centres' offset in reference sizes, scaled by this;
+    # nearness decays with the edge gap over this many reference sizes; a track the words
+    # fit no better than this gets the relation's floor.
+    side_scale_sizes: float = 0.25
+    beside_gap_sizes: float = 1.0
+    spatial_floor: float = 0.02
+    spatial_min_fit: float = 0.3  # the reference's best fit below this: no reference was seen
     inside_new_holder: float = 0.1
     inside_overlap: float = 0.5
     handover_s: float = 0.5  # s: one track's segment ends, another's begins: one event's fragments
@@ -300,6 +308,49 @@ def inside_evidence(ref: str, tracks: Sequence[TrackView], holders: Mapping[int,
             (Holder(k, v / z, kind) for (k, kind), v in w.items()), key=lambda h: -h.p)),
             log_evidence={**hb.log_evidence, f"in '{ref}' (words)": 1.0})
     return ll, out
+
+
+def spatial_loglik(kind: str, ref: str, tracks: Sequence[TrackView], frame: int,
+                   p: PosteriorParams | None = None) -> NDArray[np.float64]:
+    """``log p(j is kind of ref | j)`` at ``frame`` for every track ``j``: the other tracks
+    that fit ``ref`` (``_words_match``, as weights), and for each the chance ``j`` lies on the
+    asked side of it (``left_of`` / ``right_of``: a logistic step of the horizontal offset of
+    the centres over ``side_scale_sizes`` reference sizes, times nearness) or next to it
+    (``beside``: ``exp(-gap / (beside_gap_sizes * size))``), plus ``spatial_floor``. When no
+    track fits ``ref`` by ``spatial_min_fit`` (the banana was never seen), every ``j`` gets 0."""
+    p = p or PosteriorParams()
+    n = len(tracks)
+    boxes = [tv.box_at(frame) for tv in tracks]
+    fit = np.array([_words_match(tv, ref, p) for tv in tracks])
+    if not n or fit.max() < p.spatial_min_fit:
+        return np.zeros(n)  # nothing seen fits the words: the relation says nothing
+    out = np.full(n, p.spatial_floor)
+    for j in range(n):
+        bj = boxes[j]
+        if bj is None:
+            continue
+        w = fit.copy()
+        w[j] = 0.0
+        w[[k for k in range(n) if boxes[k] is None]] = 0.0
+        if w.sum() <= 0:
+            continue
+        w = w / w.sum()
+        cj = box_centre(bj)
+        lik = 0.0
+        for k in np.flatnonzero(w > 0):
+            bk = boxes[k]
+            assert bk is not None
+            size = math.sqrt(max(float(box_area(bk)), 1.0))
+            near = math.exp(-box_gap(bj, bk) / (p.beside_gap_sizes * size))
+            if kind == "beside":
+                g = near
+            else:
+                dx = float(cj[0] - box_centre(bk)[0]) / (p.side_scale_sizes * size)
+                dx = dx if kind == "right_of" else -dx
+                g = 1.0 / (1.0 + math.exp(-max(min(dx, 50.0), -50.0))) * (0.5 + 0.5 * near)
+            lik += w[k] * g
+        out[j] = p.spatial_floor + (1 - p.spatial_floor) * lik
+    return np.log(out)
 
 
 def _contains_loglik(ref: str, tracks: Sequence[TrackView],
@@ -822,6 +873,9 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         if rel.kind == "contains" and isinstance(rel.ref, str) and n:
             contributions[f"holds '{rel.ref}'"] = _contains_loglik(rel.ref, tracks, holders,
                                                                    p=p, table=table)
+        elif rel.kind in ("left_of", "right_of", "beside") and isinstance(rel.ref, str) and n:
+            contributions[f"{rel.kind.replace('_', ' ')} '{rel.ref}'"] = spatial_loglik(
+                rel.kind, rel.ref, tracks, frame, p)
         elif rel.kind == "in" and isinstance(rel.ref, str) and n:
             contributions[f"in '{rel.ref}'"], holders = inside_evidence(rel.ref, tracks,
                                                                         holders, frame, p)

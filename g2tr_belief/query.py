@@ -33,7 +33,9 @@ ROLES: tuple[str, ...] = ("object", "target")
 class Relation:
     """A constraint to another object or event: ``kind`` in ``near``, ``replaced``, ``source``,
     ``contains`` (the wanted object holds or covers ``ref``), ``in`` (the wanted object is in or
-    under ``ref``: "the ball in the brown cup"), ``after``, ``before``, ``partner``
+    under ``ref``: "the ball in the brown cup"), ``left_of`` / ``right_of`` / ``beside`` (where
+    it is now beside ``ref``: "the can to the right of the banana"), ``after``, ``before``,
+    ``partner``
     (the other participant of the event is ``ref``: "everything I put in *the box*", "the cups I
     covered *the balls* with"; read by the answer set of a plural request); ``ref`` the other
     object's words or a sub-query."""
@@ -198,6 +200,11 @@ _VERB_RULES: tuple[tuple[str, str, str], ...] = (
     (r"\b(holding|held|picked up|grabbed)\b", "hold", "object"),
 )
 
+#: "the can to the right of the banana", "the cup beside the bowl": a place beside another object.
+_SPATIAL = re.compile(r"\b((?:to the |on the )?(?:left|right) of|beside|next to|by the side of|"
+                      r"alongside|close to|near(?:est)? to|near)\s+(the |a |my |your )"
+                      r"([a-z]+(?: [a-z]+)?)")
+
 #: "the ball (that is) in the brown cup": where the wanted object is, in words.
 _INSIDE = re.compile(r"\b(that is |which is |that's |now )?(in|inside|within|under|underneath|"
                      r"beneath|covered by|hidden (in|under|by)) (?:the |a |my |your )"
@@ -339,8 +346,22 @@ def parse_instruction(text: str) -> Query:
     obj_part = re.split(r"\b(that|which|i|you|whose|into which|using which|with which|the person)\b",
                         body, maxsplit=1)[0]
     cls, attrs = _noun_phrase(obj_part or body)
+    # "the can to the right of the banana": a place relative to another object, not "the
+    # rightmost can"
+    spatial = _SPATIAL.search(body)
+    placed_near = canonical_verb(head) == "near"  # "the cup I placed near the bowl": the event's
+    if spatial and _noun_phrase(spatial.group(3))[0] is not None and not (
+            placed_near and "left" not in spatial.group(1) and "right" not in spatial.group(1)):
+        word = spatial.group(1)
+        kind = "left_of" if "left" in word else "right_of" if "right" in word else "beside"
+        relations.append(Relation(kind, spatial.group(3).strip()))
+        attrs = tuple(a for a in attrs if a not in ("left", "right"))
+        body_sides = body[:spatial.start()] + body[spatial.end():]
+    else:
+        body_sides = body
     for side in ("left", "right"):
-        if side not in attrs and re.search(rf"\b(on|to) the {side}\b|\b{side}(most)?\b", body):
+        if side not in attrs and re.search(rf"\b(on|to) the {side}\b|\b{side}(most)?\b",
+                                           body_sides):
             attrs = attrs + (side,)
     verb: str | None = None
     role = "object"

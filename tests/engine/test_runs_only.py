@@ -261,3 +261,46 @@ def test_the_options_the_chooser_did_not_pick_stay_candidates() -> None:
     assert by_box[(100, 100, 140, 140)] / by_box[(300, 100, 340, 140)] == pytest.approx(
         acc / (1 - acc), rel=1e-6)
     np.testing.assert_allclose(post.box, a, atol=0.5)
+
+
+@pytest.mark.parametrize("text, kind, ref, attrs", [
+    ("Grab the can to the right of the banana", "right_of", "banana", ()),
+    ("Get me the orange box to the left of the medicine", "left_of", "medicine", ("orange",)),
+    ("Take the cup beside the banana", "beside", "banana", ()),
+    ("Give me the cup next to the red bowl", "beside", "red bowl", ()),
+])
+def test_a_place_beside_another_object_is_a_relation_not_a_side(text, kind, ref, attrs) -> None:
+    q = parse_instruction(text)
+    assert [(r.kind, r.ref) for r in q.relations] == [(kind, ref)]
+    assert q.attributes == attrs
+
+
+def test_on_the_left_alone_is_still_the_leftmost() -> None:
+    q = parse_instruction("Give me the cup on the left")
+    assert q.attributes == ("left",) and q.relations == ()
+
+
+def test_right_of_the_banana_by_hand(make_view) -> None:
+    from g2tr_belief.posterior import PosteriorParams, spatial_loglik
+
+    f = np.arange(0, 11)
+    banana = make_view(1, f, [200.0, 100.0, 240.0, 140.0], classes={"banana": 1.0})
+    left = make_view(2, f, [100.0, 100.0, 140.0, 140.0], classes={"can": 1.0})  # 100 px left
+    right = make_view(3, f, [250.0, 100.0, 290.0, 140.0], classes={"can": 1.0})  # 50 px right
+    pp = PosteriorParams()
+    ll = spatial_loglik("right_of", "banana", [banana, left, right], 10, pp)
+    # the cans fit "banana" at the class floor 0.02 against the banana's 1: weights by fit
+    size = 40.0
+
+    def g(dx: float, gap: float) -> float:
+        return 1 / (1 + math.exp(-dx / (pp.side_scale_sizes * size))) * \
+            (0.5 + 0.5 * math.exp(-gap / (pp.beside_gap_sizes * size)))
+
+    w_b, w_c = 1.0 / 1.02, 0.02 / 1.02  # the banana, the other can
+    exp_right = w_b * g(50.0, 10.0) + w_c * g(150.0, 110.0)
+    exp_left = w_b * g(-100.0, 60.0) + w_c * g(-150.0, 110.0)
+    assert ll[2] == pytest.approx(math.log(pp.spatial_floor + (1 - pp.spatial_floor) * exp_right))
+    assert ll[1] == pytest.approx(math.log(pp.spatial_floor + (1 - pp.spatial_floor) * exp_left))
+    assert ll[2] - ll[1] > 2.0
+    # nothing called a banana was seen: the words say nothing
+    assert spatial_loglik("right_of", "banana", [left, right], 10, pp).tolist() == [0.0, 0.0]
