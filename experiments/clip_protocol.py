@@ -50,7 +50,7 @@ IOU_RIGHT = 0.7
 #: Nuisance transforms of :func:`nuisance_video`.
 NUISANCES: tuple[str, ...] = ("mirror", "bright+20", "bright-20", "reencode", "scale0.75")
 #: Bumped when the perception's code changes what a cached stage holds.
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,8 +213,12 @@ def _read(path: Path, params: PerceptionParams) -> Clip:
     return read_video(path, stride=stride, max_width=params.max_width)
 
 
-def prepared(path: Path, params: PerceptionParams, cache: Path = CACHE) -> tuple[Prepared, float]:
+def prepared(path: Path, params: PerceptionParams, cache: Path = CACHE,
+             store: bool = True) -> tuple[Prepared, float]:
     """The ``decode`` + ``evidence`` stages of a clip, from the cache when there.
+
+    ``store`` False computes them without writing them (the nuisance copies: each is answered
+    with one parameter set, so only its answers are worth keeping).
 
     Returns the stages and the seconds they took when computed (read from the cache's record
     when loaded). The cached clip's ``frames`` are the gain-normalised frames (only
@@ -241,6 +245,8 @@ def prepared(path: Path, params: PerceptionParams, cache: Path = CACHE) -> tuple
     clip = _read(path, params)
     prep = prepare(clip, params)
     secs = time.perf_counter() - t0
+    if not store:
+        return prep, secs
     d.mkdir(parents=True, exist_ok=True)
     np.save(d / "norm.npy", prep.norm)
     np.save(d / "change.npy", np.stack(prep.change))
@@ -256,7 +262,7 @@ def prepared(path: Path, params: PerceptionParams, cache: Path = CACHE) -> tuple
 
 def answers(path: Path, instructions: Sequence[str], params: PerceptionParams,
             parse: Callable[[str], Any], parser_name: str,
-            cache: Path = CACHE) -> list[dict[str, Any]]:
+            cache: Path = CACHE, store_prep: bool = True) -> list[dict[str, Any]]:
     """The engine's answer (``box`` in clip px or None, ``p``) to each instruction on the clip
     ``path`` with the perception under ``params``; cached by clip, parameters and parser.
 
@@ -269,7 +275,7 @@ def answers(path: Path, instructions: Sequence[str], params: PerceptionParams,
     f = cache / "answers" / f"{key}.json"
     if f.exists():
         return list(json.loads(f.read_text()))
-    prep, prep_s = prepared(path, params, cache)
+    prep, prep_s = prepared(path, params, cache, store=store_prep)
     t0 = time.perf_counter()
     per = perceive(prep, params)
     perceive_s = time.perf_counter() - t0

@@ -81,7 +81,8 @@ def evaluate(c: Corpus, videos: Sequence[str], params: PerceptionParams, protoco
         path = c.video_dir / v
         if nuisance is not None:
             path = nuisance_video(path, nuisance)
-        ans = answers(path, [it["instruction"] for it in its], params, _parse(), "rules")
+        ans = answers(path, [it["instruction"] for it in its], params, _parse(), "rules",
+                      store_prep=nuisance is None)
         for it, a in zip(its, ans, strict=True):
             src_size = tuple(a["size"]) if nuisance != "scale0.75" else _size(c.video_dir / v)
             truth = nuisance_box(it["box"], nuisance, src_size)  # type: ignore[arg-type]

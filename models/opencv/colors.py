@@ -1,4 +1,5 @@
-"""Colour names a person would use, and a fixed-length appearance vector, from object pixels."""
+"""Colour names a person would use (from CIELAB, a perceptual colour space), and a fixed-length
+appearance vector, from object pixels."""
 
 from __future__ import annotations
 
@@ -17,28 +18,52 @@ COLOR_NAMES: tuple[str, ...] = ("white", "grey", "black", "red", "orange", "yell
 APPEARANCE_BINS: tuple[int, int] = (12, 4)
 
 
-def pixel_color_ids(hsv: NDArray[np.uint8]) -> NDArray[np.int64]:
-    """Colour class per pixel, (N, 3) OpenCV HSV (H in [0, 180)) -> (N,) index into COLOR_NAMES.
+#: Chromatic prototypes (sRGB) of the names 3.. of COLOR_NAMES; a pixel takes the name of the
+#: nearest one in CIELAB (lightness at half weight), so names follow perceived colour, not the
+#: camera's RGB axes.
+_PROTOTYPES_RGB: tuple[tuple[int, int, int], ...] = (
+    (200, 35, 35),    # red
+    (235, 125, 25),   # orange
+    (230, 205, 40),   # yellow
+    (50, 160, 60),    # green
+    (35, 90, 200),    # blue
+    (120, 50, 160),   # purple
+    (235, 130, 175),  # pink
+    (125, 75, 35),    # brown
+)
+#: CIELAB chroma under which a pixel is achromatic (white, grey, black), and the lightness
+#: bounds between black, grey and white.
+ACHROMATIC_CHROMA = 12.0
+BLACK_L, WHITE_L = 28.0, 78.0
 
-    Achromatic first (saturation below 70 of 255, below 90 when value is over 170, or value below 50): black under V 60, white over
-    V 170, grey between. Chromatic by hue (OpenCV degrees / 2): red < 8 or >= 165, orange < 20
-    (brown when V < 150), yellow < 34, green < 85, blue < 130, purple < 150, pink < 165; light,
-    weakly saturated reds are pink.
+
+def _lab(bgr_pixels: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """(N, 3) BGR uint8 -> (N, 3) CIELAB (L in 0..100, a and b signed)."""
+    f = bgr_pixels.reshape(-1, 1, 3).astype(np.float32) / 255.0
+    return cast("NDArray[np.float32]", cv2.cvtColor(f, cv2.COLOR_BGR2LAB).reshape(-1, 3))
+
+
+_PROTO_LAB = _lab(np.array([[b, g, r] for r, g, b in _PROTOTYPES_RGB], dtype=np.uint8))
+
+
+def pixel_color_ids(bgr_pixels: NDArray[np.uint8]) -> NDArray[np.int64]:
+    """Colour class per pixel, (N, 3) BGR uint8 -> (N,) index into COLOR_NAMES, in CIELAB.
+
+    Achromatic when the chroma ``C* = hypot(a*, b*)`` is under :data:`ACHROMATIC_CHROMA` (under
+    twice that when ``L* < 20``, where the camera's noise is mostly chroma): black under
+    :data:`BLACK_L`, white over :data:`WHITE_L`, grey between. Otherwise the nearest chromatic
+    prototype (:data:`_PROTOTYPES_RGB`) by the distance over ``(L*/2, a*, b*)``.
     """
-    h = hsv[:, 0].astype(np.int64)
-    s = hsv[:, 1].astype(np.int64)
-    v = hsv[:, 2].astype(np.int64)
-    out = np.empty(len(h), dtype=np.int64)
-    achrom = (s < 70) | (v < 50) | ((v > 170) & (s < 90))
-    out[achrom & (v < 60)] = 2
-    out[achrom & (v >= 60) & (v <= 170)] = 1
-    out[achrom & (v > 170)] = 0
-    c = ~achrom
-    hue = np.select([(h < 8) | (h >= 165), h < 20, h < 34, h < 85, h < 130, h < 150],
-                    [3, 4, 5, 6, 7, 8], default=9)
-    hue = np.where((hue == 4) & (v < 150), 10, hue)
-    hue = np.where((hue == 3) & (s < 150) & (v > 170), 9, hue)
-    out[c] = hue[c]
+    lab = _lab(bgr_pixels)
+    L, a, b = lab[:, 0], lab[:, 1], lab[:, 2]
+    c = np.hypot(a, b)
+    achrom = (c < ACHROMATIC_CHROMA) | ((L < 20.0) & (c < 2 * ACHROMATIC_CHROMA))
+    w = np.array([0.5, 1.0, 1.0], dtype=np.float32)
+    d = (((lab[:, None, :] - _PROTO_LAB[None, :, :]) * w) ** 2).sum(axis=2)
+    out = 3 + np.argmin(d, axis=1).astype(np.int64)
+    out[achrom & (L < BLACK_L)] = 2
+    out[achrom & (L >= BLACK_L) & (L <= WHITE_L)] = 1
+    out[achrom & (L > WHITE_L)] = 0
     return out
 
 
@@ -52,9 +77,7 @@ def color_names(bgr_pixels: NDArray[np.uint8], *, min_share: float = 0.2,
     """
     if len(bgr_pixels) == 0:
         return []
-    hsv = cast("NDArray[np.uint8]", cv2.cvtColor(bgr_pixels.reshape(-1, 1, 3).astype(np.uint8),
-                                  cv2.COLOR_BGR2HSV))
-    ids = pixel_color_ids(hsv.reshape(-1, 3))
+    ids = pixel_color_ids(np.asarray(bgr_pixels, dtype=np.uint8).reshape(-1, 3))
     counts = np.bincount(ids, minlength=len(COLOR_NAMES)).astype(np.float64)
     chromatic = counts[3:].sum()
     if chromatic > 0.15 * counts.sum():

@@ -51,6 +51,10 @@ class ObjectBlob:
     held : bool
         True when the box is where the object was followed to while a hand held it (template
         matching, :mod:`models.opencv.stable`), not a segmentation of it.
+    box_sd : tuple of float
+        Standard deviation (processed px) of each of the box's four edges: half the distance
+        between the edge of the region and that of its clearly-object core (evidence >= 1), at
+        least 1 px; a faint or shadow-stretched edge is an uncertain one (see :func:`describe`).
     """
 
     box: tuple[float, float, float, float]
@@ -62,6 +66,7 @@ class ObjectBlob:
     occluded: bool = False
     ident: int = -1
     held: bool = False
+    box_sd: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
 
 
 def object_mask(evidence: NDArray[np.float32], table: NDArray[np.bool_],
@@ -257,9 +262,16 @@ def describe(labels: NDArray[np.int32], evidence: NDArray[np.float32],
         # Colour from the clearly non-wood pixels, so kraft bodies and shadows do not dominate.
         strong = evc >= 1.0
         cpx = px[strong] if strong.sum() >= 20 else px
-        out.append(ObjectBlob(box=(float(x0 + xs.min()), float(y0 + ys.min()),
-                                   float(x0 + xs.max() + 1), float(y0 + ys.max() + 1)),
-                              area=int(len(xs)), score=score,
+        box = (float(x0 + xs.min()), float(y0 + ys.min()), float(x0 + xs.max() + 1),
+               float(y0 + ys.max() + 1))
+        if strong.any():
+            core = (float(x0 + xs[strong].min()), float(y0 + ys[strong].min()),
+                    float(x0 + xs[strong].max() + 1), float(y0 + ys[strong].max() + 1))
+        else:  # no clear core: every edge as uncertain as half the box
+            core = ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2) * 2
+        sd = tuple(max(1.0, 0.5 * abs(b - c)) for b, c in zip(box, core, strict=True))
+        out.append(ObjectBlob(box=box, area=int(len(xs)), score=score,
                               label=guess_class(m, fc, table_area),
-                              colors=tuple(color_names(cpx)), appearance=appearance(cpx)))
+                              colors=tuple(color_names(cpx)), appearance=appearance(cpx),
+                              box_sd=(sd[0], sd[1], sd[2], sd[3])))
     return out

@@ -317,7 +317,10 @@ def observe_video(path: str | os.PathLike[str], rng: np.random.Generator | None 
         51-float lists), ``occluded`` (list of bool), ``ids`` (list of int: the perception's
         identity of a stable object, the same in every frame it is reported in, -1 for an object
         seen in motion), ``held`` (list of bool: the box is where a held object was followed
-        to)) then one ``source="opencv-hands"`` record
+        to), ``exist_p`` (list of float: the probability that the box is an object, the same as
+        ``scores``), ``box_sd`` (list of 4-float lists: the standard deviation of each box edge,
+        clip px; wider for faint edges, followed and carried boxes)) then one
+        ``source="opencv-hands"`` record
         (label "hand"). Boxes are in the clip's own px; ``latency_s`` is the perception's wall time
         per processed frame.
 
@@ -355,7 +358,10 @@ def to_records(per: Perception) -> tuple[VideoInfo, list[Detections]]:
                    "appearance": [[round(float(v), 4) for v in o.appearance] for o in objs],
                    "occluded": [bool(o.occluded) for o in objs],
                    "ids": [int(o.ident) for o in objs],
-                   "held": [bool(o.held) for o in objs]}))
+                   "held": [bool(o.held) for o in objs],
+                   "exist_p": [round(float(o.score), 4) for o in objs],
+                   "box_sd": [[round(float(v) / clip.scale, 2) for v in o.box_sd]
+                              for o in objs]}))
         h = per.hands[i]
         hb = clip.to_clip_px(h.boxes)
         okh = (hb[:, 2] > hb[:, 0]) & (hb[:, 3] > hb[:, 1])

@@ -274,8 +274,14 @@ def _held(tr: _Track, f: tuple[tuple[float, float, float, float], float],
     """The blob of a track followed to ``f`` (box, match score) in processed frame ``i``."""
     tr.held, tr.held_at = f[0], i
     tr.follow_n += 1
+    # a followed box is as sure as the match: each edge uncertain by up to half its size
+    w, h = f[0][2] - f[0][0], f[0][3] - f[0][1]
+    u = 0.5 * (1.0 - f[1])
+    sd = tr.blob.box_sd
     return replace(tr.blob, box=f[0], occluded=False, held=True,
-                   score=float(tr.blob.score * f[1]))
+                   score=float(tr.blob.score * f[1]),
+                   box_sd=(max(sd[0], u * w), max(sd[1], u * h), max(sd[2], u * w),
+                           max(sd[3], u * h)))
 
 
 def _same_object(tracks: Sequence[_Track], q: _Proposal, i: int, max_gap: int,

@@ -1,8 +1,8 @@
 """The table: its wood colour, a smooth per-pixel wood image, and the region it covers.
 
 A frame is modelled as wood everywhere on the table except where objects, hands and shadows lie.
-The wood's chromaticity is the mode of the (a, b) histogram of the lower part of the frame (the
-table fills it); the expected wood colour at each pixel is a normalised convolution of the pixels
+The surface's chromaticity is the mode of the (a, b) histogram of the lower part of the frame (the
+table fills it; no colour is assumed: wood, a black mat and a white table alike); the expected wood colour at each pixel is a normalised convolution of the pixels
 that look like wood, so lighting gradients across the table are followed and holes (objects) are
 filled from their surroundings. A pixel is *object* when it departs from that local wood colour in
 a way a shadow cannot explain: shadows here are darker **and bluer** (chroma falls along the wood
@@ -47,13 +47,11 @@ class WoodModel:
 
 
 def _chroma_mode(lab: F32, region: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """The (a, b) mode of ``region``: the colour of the surface that fills it, whatever it is
+    (wood, a black mat, a white table); no colour is assumed."""
     a = lab[..., 1][region]
     b = lab[..., 2][region]
-    # Only warm, non-neutral pixels can be wood (the floor is bluish-white, clothes dark).
-    warm = (b > 131) & (a > 122)
-    if warm.sum() < 50:
-        warm = np.ones_like(a, dtype=bool)
-    h, ea, eb = np.histogram2d(a[warm], b[warm], bins=[np.arange(100, 181, 2), np.arange(100, 201, 2)])
+    h, ea, eb = np.histogram2d(a, b, bins=[np.arange(0, 257, 2), np.arange(0, 257, 2)])
     hs = cv2.GaussianBlur(h.astype(np.float32), (5, 5), 1.0)
     i, j = np.unravel_index(int(np.argmax(hs)), hs.shape)
     return np.array([ea[i] + 1.0, eb[j] + 1.0])
@@ -96,6 +94,14 @@ def fit_wood(lab: F32, *, chroma_radius: float = 7.0, sigma: float = 24.0,
         chroma = _chroma_mode(lab, region)
     d = np.hypot(lab[..., 1] - chroma[0], lab[..., 2] - chroma[1])
     mask = d < chroma_radius
+    if mask.any():
+        # of those, the surface's own lightness (its mode): a grid printed on a mat, or white
+        # things of the mat's chroma, do not seed it
+        lum = lab[..., 0][mask]
+        hist, edges = np.histogram(lum, bins=np.arange(0, 257, 4))
+        mode = edges[int(np.argmax(cv2.GaussianBlur(hist.astype(np.float32)[None], (5, 1), 1.0)))] + 2.0
+        r0 = lab[..., 0] / max(mode, 1.0)
+        mask &= (r0 > 0.6) & (r0 < 1.5)
     for _ in range(2):
         img, wt = _smooth_fill(lab, mask, sigma)
         big, bwt = _smooth_fill(lab, mask, 4 * sigma)
@@ -126,9 +132,12 @@ def object_evidence(lab: F32, wood: WoodModel | F32) -> F32:
     r = lab[..., 0] / wl
     ua = ref[..., 1] - 128.0
     ub = ref[..., 2] - 128.0
-    un = np.maximum(np.hypot(ua, ub), 1e-3)
-    ua /= un
-    ub /= un
+    un = np.hypot(ua, ub)
+    # a near-neutral surface (white, grey, black) has no chroma direction of its own: its
+    # shadows turn blue (sky light), so the yellow-blue axis stands in for it
+    grey = un < 3.0
+    ua = np.where(grey, 0.0, ua / np.maximum(un, 1e-3))
+    ub = np.where(grey, 1.0, ub / np.maximum(un, 1e-3))
     da = lab[..., 1] - ref[..., 1]
     db = lab[..., 2] - ref[..., 2]
     par = da * ua + db * ub
@@ -147,7 +156,9 @@ def table_region(wood_mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
     """The table as a filled region (h, w) bool: the convex hull of the largest wood component,
     extended down to the image's bottom edge (the table runs towards the camera)."""
     h, w = wood_mask.shape
-    m = cv2.morphologyEx(wood_mask.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    # closed first: thin lines across the surface (a cutting mat's grid, seams) do not cut it up
+    m = cv2.morphologyEx(wood_mask.astype(np.uint8), cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8))
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
     n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
     out = np.zeros((h, w), dtype=bool)
     if n <= 1:

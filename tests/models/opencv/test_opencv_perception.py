@@ -9,9 +9,19 @@ import cv2
 import numpy as np
 import pytest
 
-from models.opencv import (VideoReadError, color_names, detect_hands, fit_wood, object_evidence,
-                           observe_clip, observe_video, read_video, table_region, to_lab,
-                           to_records)
+from models.opencv import (
+    VideoReadError,
+    color_names,
+    detect_hands,
+    fit_wood,
+    object_evidence,
+    observe_clip,
+    observe_video,
+    read_video,
+    table_region,
+    to_lab,
+    to_records,
+)
 from models.opencv.objects import describe, object_mask, split_regions
 from models.opencv.video import Clip
 
@@ -255,3 +265,50 @@ def test_observe_video_default_stride_follows_the_frame_rate(tmp_path, rng):
     assert frames == [0, 4, 8, 9]
     _, recs1 = observe_video(p, stride=3)
     assert [r.frame for r in recs1 if r.source == "opencv-objects"] == [0, 3, 6, 9]
+
+
+def test_colour_names_follow_cielab_not_rgb_axes():
+    def name(bgr):
+        return color_names(np.tile(np.array([bgr], np.uint8), (50, 1)))[0]
+    # kraft paper (sRGB 200, 160, 90) is brown; a dark navy is blue, not black; mid grey is grey
+    assert name((90, 160, 200)) == "brown"
+    assert name((90, 40, 20)) == "blue"
+    assert name((128, 128, 128)) == "grey"
+    assert name((20, 20, 20)) == "black"
+    # the same orange at 80% and 120% brightness keeps its name (a nuisance of the camera)
+    assert name((30, 110, 235)) == name((24, 88, 188)) == "orange"
+
+
+def test_describe_box_sd_is_half_the_gap_to_the_clear_core():
+    labels = np.zeros((60, 80), np.int32)
+    labels[10:40, 20:50] = 1
+    ev = np.zeros((60, 80), np.float32)
+    ev[10:40, 20:50] = 0.6  # faint rim ...
+    ev[14:40, 20:50] = 2.0  # ... above a clear core starting 4 px lower
+    frame = np.full((60, 80, 3), 128, np.uint8)
+    (b,) = describe(labels, ev, frame, 4800.0)
+    assert b.box == (20.0, 10.0, 50.0, 40.0)
+    assert b.box_sd == (1.0, 2.0, 1.0, 1.0)
+
+
+def test_surface_of_any_colour_black_gridded_mat(rng):
+    """No table colour is assumed: a black cutting mat with a white grid and warm blocks on it
+    is the surface (not the blocks), the grid does not cut it up, the blocks are objects."""
+    f = np.clip(rng.normal(38, 3, (H, W, 3)), 0, 255).astype(np.uint8)
+    f[:, ::32] = 200
+    f[::32, :] = 200
+    f[150:190, 100:140] = (40, 200, 230)  # yellow block
+    f[200:240, 400:440] = (40, 40, 200)   # red block
+    f[250:290, 250:290] = (30, 110, 235)  # orange block
+    lab = to_lab(f)
+    wood = fit_wood(lab)
+    assert abs(wood.chroma[0] - 128) < 4 and abs(wood.chroma[1] - 128) < 4
+    table = table_region(wood.mask)
+    assert table.mean() > 0.8
+    blobs = describe(object_mask(object_evidence(lab, wood), table), object_evidence(lab, wood),
+                     f, float(table.sum()))
+    assert len(blobs) == 3, [b.box for b in blobs]
+    # within 4 px of the drawn blocks (a grid line touching a block's side joins it)
+    for box in ((100, 150, 140, 190), (400, 200, 440, 240), (250, 250, 290, 290)):
+        err = min(max(abs(b.box[i] - box[i]) for i in range(4)) for b in blobs)
+        assert err <= 4, (box, [b.box for b in blobs])
