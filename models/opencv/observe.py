@@ -235,7 +235,9 @@ def perceive(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS, *,
                                  moved_max=params.moved_max, seg=seg, evs=prep.evs,
                                  follow_held=bool(params.follow_held),
                                  match_min=params.match_min, follow_px=params.follow_px,
-                                 follow_s=params.follow_s, same_app_min=params.same_app_min)
+                                 follow_s=params.follow_s, same_app_min=params.same_app_min,
+                                 follow_flow=bool(params.follow_flow),
+                                 flow_min=params.flow_min)
     else:
         objects = _per_frame_objects(norm, prep.labs, hands, table, prep.chroma, inter,
                                      clip.indices, split_by_change, carry)

@@ -74,6 +74,8 @@ class PerceptionParams:
     follow_px: float = 40.0
     follow_s: float = 10.0
     same_app_min: float = 0.8
+    follow_flow: int = 0
+    flow_min: float = 0.3
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -81,7 +83,8 @@ class PerceptionParams:
             if not isinstance(v, (int, float)) or isinstance(v, bool) or v < 0:
                 raise ParamsError(f"PerceptionParams.{f.name}: must be a number >= 0, got {v!r}")
         for name in ("inner_max", "changed_max", "covered_min", "end_iou", "wood_share",
-                     "promote_iou", "moved_max", "follow_held", "match_min", "same_app_min"):
+                     "promote_iou", "moved_max", "follow_held", "match_min", "same_app_min",
+                     "follow_flow", "flow_min"):
             if getattr(self, name) > 1.0:
                 raise ParamsError(f"PerceptionParams.{name}: a share, must be <= 1")
         if self.max_width < 64:

@@ -119,6 +119,79 @@ def _follow(tr: _Track, gray: NDArray[np.float32], radius: float,
             float(y0 + loc[1] + th)), float(mx)
 
 
+_DIS: list[Any] = []
+
+
+def _dis() -> Any:
+    """One DIS optical flow instance (OpenCV's ultrafast preset), made on first use."""
+    if not _DIS:
+        _DIS.append(cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST))
+    return _DIS[0]
+
+
+def _flow_follow(box: tuple[float, float, float, float], prev: NDArray[np.uint8],
+                 cur: NDArray[np.uint8], radius: float, min_share: float
+                 ) -> tuple[tuple[float, float, float, float], float] | None:
+    """Where the content of ``box`` in the grey frame ``prev`` went in ``cur``: the median of
+    the DIS optical flow over a grid of points in the box, keeping the points whose forward
+    and backward flows agree within 2 px (MedianFlow's check); the box is shifted by it and
+    scaled by the median ratio of the kept points' distances to their centre. Returns the box
+    and its confidence, the share of points kept times the normalised cross-correlation of the
+    box's picture before and after (a flow of zero over a scene that changed altogether is
+    consistent too), or None below ``min_share`` (the flow lost it).
+
+    The flow is computed on the box grown by ``radius`` px (or its own size), so a lifted,
+    tilted or turned object (a bottle poured from) is followed where a template would not match.
+    """
+    h, w = prev.shape
+    x1, y1, x2, y2 = box
+    bw, bh = x2 - x1, y2 - y1
+    if bw < 4 or bh < 4:
+        return None
+    r = max(radius, bw, bh)
+    cx0, cy0 = max(0, int(x1 - r)), max(0, int(y1 - r))
+    cx1, cy1 = min(w, int(x2 + r) + 1), min(h, int(y2 + r) + 1)
+    if cx1 - cx0 < 16 or cy1 - cy0 < 16:
+        return None
+    a = np.ascontiguousarray(prev[cy0:cy1, cx0:cx1])
+    b = np.ascontiguousarray(cur[cy0:cy1, cx0:cx1])
+    fwd = _dis().calc(a, b, None)
+    bwd = _dis().calc(b, a, None)
+    gx, gy = np.meshgrid(np.linspace(x1 + 0.1 * bw, x2 - 0.1 * bw, 10) - cx0,
+                         np.linspace(y1 + 0.1 * bh, y2 - 0.1 * bh, 10) - cy0)
+    px, py = gx.ravel(), gy.ravel()
+    ix = np.clip(np.round(px).astype(int), 0, a.shape[1] - 1)
+    iy = np.clip(np.round(py).astype(int), 0, a.shape[0] - 1)
+    qx, qy = px + fwd[iy, ix, 0], py + fwd[iy, ix, 1]
+    jx = np.clip(np.round(qx).astype(int), 0, a.shape[1] - 1)
+    jy = np.clip(np.round(qy).astype(int), 0, a.shape[0] - 1)
+    err = np.hypot(qx + bwd[jy, jx, 0] - px, qy + bwd[jy, jx, 1] - py)
+    ok = err < 2.0
+    if ok.sum() < 5:
+        return None
+    dx, dy = float(np.median(qx[ok] - px[ok])), float(np.median(qy[ok] - py[ok]))
+    d0 = np.hypot(px[ok] - px[ok].mean(), py[ok] - py[ok].mean())
+    d1 = np.hypot(qx[ok] - qx[ok].mean(), qy[ok] - qy[ok].mean())
+    sel = d0 > 1.0
+    sc = float(np.clip(np.median(d1[sel] / d0[sel]), 0.8, 1.25)) if sel.sum() >= 5 else 1.0
+    cx, cy = (x1 + x2) / 2 + dx, (y1 + y2) / 2 + dy
+    nb = (max(0.0, cx - sc * bw / 2), max(0.0, cy - sc * bh / 2),
+          min(float(w), cx + sc * bw / 2), min(float(h), cy + sc * bh / 2))
+    if nb[2] - nb[0] < 4 or nb[3] - nb[1] < 4:
+        return None
+    # the picture must have come along: a flow of zero over a scene that changed altogether
+    # is consistent forward and backward too
+    old_p = prev[int(y1):int(y2), int(x1):int(x2)].astype(np.float32)
+    new_p = cv2.resize(cur[int(nb[1]):int(nb[3]), int(nb[0]):int(nb[2])].astype(np.float32),
+                       (old_p.shape[1], old_p.shape[0]), interpolation=cv2.INTER_AREA)
+    a0, b0 = old_p - old_p.mean(), new_p - new_p.mean()
+    ncc = float((a0 * b0).sum() / max(1e-6, np.sqrt((a0 * a0).sum() * (b0 * b0).sum())))
+    conf = float(ok.mean()) * max(0.0, ncc)
+    if conf < min_share:
+        return None
+    return nb, conf
+
+
 def _displaced(a: tuple[float, ...], b: tuple[float, ...], share: float = 0.3) -> bool:
     """Centres of boxes ``a`` and ``b`` further apart than ``share`` of ``b``'s larger side."""
     ca = ((a[0] + a[2]) / 2, (a[1] + a[3]) / 2)
@@ -329,6 +402,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                    seg: dict[str, float] | None = None,
                    evs: Sequence[NDArray[np.float32]] | None = None,
                    follow_held: bool = False, match_min: float = 0.45,
+                   follow_flow: bool = False, flow_min: float = 0.3,
                    follow_px: float = 40.0, follow_s: float = 10.0,
                    same_app_min: float = 0.8) -> list[tuple[ObjectBlob, ...]]:
     """Objects of every processed frame; see the module docstring.
@@ -379,7 +453,10 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         When ``follow_held``, an object that leaves its place under or with the arm is followed
         by template matching (its grey picture, normalised cross-correlation at least
         ``match_min``, searched within ``follow_px`` px, or its own size, of where it was last
-        seen) for at most ``follow_s`` s, reported there with ``held`` set; put down and
+        seen) for at most ``follow_s`` s, reported there with ``held`` set; with ``follow_flow``
+        by DIS optical flow instead (:func:`_flow_follow`, from the previous processed frame,
+        at least ``flow_min`` of its points consistent forward and backward), which follows a
+        tilted or turned object and a flat one (a kraft cup) that a template cannot; put down and
         promoted again where it was followed to, it keeps its identity (a moved, poured-from or
         rotated object is one track, not one that vanishes and one that appears).
     same_app_min : float
@@ -409,9 +486,22 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
     next_id = 0
     ev_all: list[NDArray[np.float32]] = []
     max_follow = max(1, int(round(follow_s * fps / max(1, step))))
+    prev_u8: NDArray[np.uint8] | None = None
+
+    def follow(tr: _Track, gray: NDArray[np.float32], gray_u8: NDArray[np.uint8]
+               ) -> tuple[tuple[float, float, float, float], float] | None:
+        f = None
+        if follow_flow and prev_u8 is not None:
+            # small steps and any deformation (a bottle tilted to pour) by the flow; a jump the
+            # flow cannot follow by the template's search
+            f = _flow_follow(tr.held if tr.held is not None else tr.blob.box, prev_u8,
+                             gray_u8, follow_px, flow_min)
+        return f if f is not None else _follow(tr, gray, follow_px, match_min)
+
     for i in range(t):
         lab, frame, arm = labs[i], frames[i], arms[i]
-        gray = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY).astype(np.float32)
+        gray_u8 = cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+        gray = gray_u8.astype(np.float32)
         armd = cv2.dilate(arm.astype(np.uint8), k_cover).astype(bool)
         near = cv2.dilate(arm.astype(np.uint8), k_clear).astype(bool)
         explained = np.zeros(table.shape, bool)
@@ -431,7 +521,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 explained[tr.sl] |= m
                 tr.miss = 0
                 if follow_held:
-                    f = _follow(tr, gray, follow_px, match_min)
+                    f = follow(tr, gray, gray_u8)
                     # lifted with the hand: found away from its place, inside the arm's mask
                     if f is not None and _displaced(f[0], tr.blob.box) \
                             and _box_share(f[0], armd) >= 0.3 and _box_share(f[0], table) >= 0.5:
@@ -458,7 +548,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 out[i].append(replace(tr.blob, occluded=nv < 0.75 * n))
             else:
                 if follow_held and tr.follow_n < max_follow:
-                    f = _follow(tr, gray, follow_px, match_min)
+                    f = follow(tr, gray, gray_u8)
                     if f is not None and _displaced(f[0], tr.blob.box) \
                             and _box_share(f[0], table) >= 0.5:
                         tr.miss = 0
@@ -541,6 +631,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         for q in pending:
             q.near_arm = bool((q.mask & near).any())
         prev_lab = lab
+        prev_u8 = gray_u8
     if t:
         next_id = _confirm_at_end(out, hist, pending, labs, next_id, end_iou)
     # 4. each object's box from its last clean view, for all the frames it is reported in
