@@ -237,13 +237,23 @@ def perceive(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS, *,
                                  match_min=params.match_min, follow_px=params.follow_px,
                                  follow_s=params.follow_s, same_app_min=params.same_app_min,
                                  follow_flow=bool(params.follow_flow),
-                                 flow_min=params.flow_min)
+                                 flow_min=params.flow_min,
+                                 changes=_change_masks(inter, clip.indices)
+                                 if params.change_split else ())
     else:
         objects = _per_frame_objects(norm, prep.labs, hands, table, prep.chroma, inter,
                                      clip.indices, split_by_change, carry)
     return Perception(clip=clip, table=table, hands=tuple(hands), objects=tuple(objects),
                       interactions=tuple(inter),
                       seconds=prep.seconds + time.perf_counter() - t0)
+
+
+def _change_masks(inter: Sequence[Interaction], indices: NDArray[np.int64]
+                  ) -> list[tuple[int, NDArray[np.bool_]]]:
+    """(processed frame index an interaction ended at, its change mask) of the interactions
+    whose before and after scenes were both seen."""
+    return [(int(np.searchsorted(indices, it.end)), it.change) for it in inter
+            if it.change is not None and it.change.any()]
 
 
 def observe_clip(clip: Clip, *, params: PerceptionParams | None = None,

@@ -217,9 +217,11 @@ def _mask_iou(a: BoolImg, b: BoolImg) -> float:
 
 def _proposals(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
                table: BoolImg, explained: BoolImg, table_area: float,
-               min_area: int, seg: dict[str, float] | None = None) -> list[_Proposal]:
+               min_area: int, seg: dict[str, float] | None = None,
+               changes: Sequence[BoolImg] = ()) -> list[_Proposal]:
     """Object regions of one frame (its evidence against its wood ``ev`` (h, w)) that no
-    stable object explains; ``seg`` holds :func:`object_mask`'s ``low``/``high``/``arm_margin``."""
+    stable object explains, cut along ``changes`` (:func:`split_regions`); ``seg`` holds
+    :func:`object_mask`'s ``low``/``high``/``arm_margin``."""
     labels = object_mask(ev, table, arm, min_area=min_area, **_seg_kw(seg))
     if explained.any():
         taken = cv2.dilate(explained.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
@@ -237,7 +239,7 @@ def _proposals(ev: NDArray[np.float32], frame: NDArray[np.uint8], arm: BoolImg,
                 continue
             j += 1
             labels[y:y + h, x:x + w][sub] = j
-    labels = split_regions(labels, [], min_area=min_area)
+    labels = split_regions(labels, changes, min_area=min_area)
     blobs = describe(labels, ev, frame, table_area)
     top = _table_top(table)
     out: list[_Proposal] = []
@@ -404,7 +406,8 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                    follow_held: bool = False, match_min: float = 0.45,
                    follow_flow: bool = False, flow_min: float = 0.3,
                    follow_px: float = 40.0, follow_s: float = 10.0,
-                   same_app_min: float = 0.8) -> list[tuple[ObjectBlob, ...]]:
+                   same_app_min: float = 0.8,
+                   changes: Sequence[tuple[int, BoolImg]] = ()) -> list[tuple[ObjectBlob, ...]]:
     """Objects of every processed frame; see the module docstring.
 
     Parameters
@@ -463,6 +466,12 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         With ``follow_held``, a promotion overlapping (box IoU >= 0.3) an object gone for at
         most ``return_s`` s whose appearance it shares (Bhattacharyya coefficient at least this)
         is that object, turned or disturbed in place.
+    changes : sequence of (int, ndarray (h, w) bool)
+        What each interaction changed: the processed frame it ended at and where the arm-free
+        scene after it differs from the one before. A frame's proposals are cut along the
+        changes of the interactions already over (most recent first;
+        :func:`models.opencv.objects.split_regions`): an object put against another differs
+        from the scene before it came, its neighbour does not, whatever their colours.
     evs : sequence of ndarray, shape (h, w), float32, optional
         Per frame, the object evidence against that frame's own wood
         (``object_evidence(lab, fit_wood(lab, chroma=chroma))``), when already computed (a
@@ -561,7 +570,8 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                     out[i].append(tr.blob)
         # 1. proposals of what is left; a change inside an object (water poured into a cup, a
         # shadow, a turned label) is that object's business, not a new object
-        props = _proposals(ev, frame, arm, table, explained, table_area, min_area, seg)
+        done = [m for end, m in sorted(changes, key=lambda c: -c[0]) if end < i]
+        props = _proposals(ev, frame, arm, table, explained, table_area, min_area, seg, done)
         if props:
             inside = np.zeros(table.shape, bool)
             for tr in tracks:
