@@ -197,6 +197,8 @@ _LATER = ("follow_held", "match_min", "follow_px", "follow_s", "same_app_min")
 #: Bumped when the code of the held-object following changes (answers with it on are cached
 #: under this version).
 FOLLOW_CODE = 3
+#: Likewise for the optical-flow following (``follow_flow``).
+FLOW_CODE = 2
 
 
 def _params_key(params: PerceptionParams) -> dict[str, float]:
@@ -205,6 +207,8 @@ def _params_key(params: PerceptionParams) -> dict[str, float]:
     key = {k: v for k, v in d.items() if not (k in _LATER and v == base[k])}
     if params.follow_held:
         key["follow_code"] = FOLLOW_CODE
+    if params.follow_flow:
+        key["flow_code"] = FLOW_CODE
     return key
 
 

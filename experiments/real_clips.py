@@ -152,6 +152,54 @@ def _tot(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "pct": round(100.0 * right / len(rows), 1) if rows else None}
 
 
+def platt_fit(ps: Sequence[float], right: Sequence[bool]) -> tuple[float, float]:
+    """``(a, b)`` of the map ``p -> sigmoid(a * logit(p) + b)`` that maximises the likelihood of
+    ``right`` (a grid over a in [0, 2], b in [-3, 3]; ``(1, 0)``, the identity, on ties and for
+    fewer than 5 items)."""
+    if len(ps) < 5:
+        return 1.0, 0.0
+    z = np.log(np.clip(ps, 1e-3, 1 - 1e-3)) - np.log1p(-np.clip(ps, 1e-3, 1 - 1e-3))
+    y = np.asarray(right, dtype=np.float64)
+    best, arg = -np.inf, (1.0, 0.0)
+    for a in np.linspace(0.0, 2.0, 41):
+        for b in np.linspace(-3.0, 3.0, 61):
+            q = np.clip(1.0 / (1.0 + np.exp(-(a * z + b))), 1e-6, 1 - 1e-6)
+            ll = float((y * np.log(q) + (1 - y) * np.log1p(-q)).sum())
+            if ll > best + 1e-9 or (abs(ll - best) <= 1e-9 and (a, b) == (1.0, 0.0)):
+                best, arg = ll, (float(a), float(b))
+    return arg
+
+
+def platt_apply(p: float, ab: tuple[float, float]) -> float:
+    z = float(np.log(np.clip(p, 1e-3, 1 - 1e-3)) - np.log1p(-np.clip(p, 1e-3, 1 - 1e-3)))
+    return float(1.0 / (1.0 + np.exp(-(ab[0] * z + ab[1]))))
+
+
+def recalibrated(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The held-out rows with ``p`` mapped by a Platt map fitted on that fold's *training*
+    items only (``in-fold:k`` rows for the fold-k items, ``in-fold:all`` authors rows for the
+    other sources): an out-of-fold calibration of ``p``."""
+    maps: dict[str, tuple[float, float]] = {}
+    for r in rows:
+        if r["protocol"].startswith("in-fold:") and r["corpus"] == "authors":
+            maps.setdefault(r["protocol"], (0.0, 0.0))
+    fitted = {}
+    for prot in maps:
+        sel = [r for r in rows if r["protocol"] == prot and r["corpus"] == "authors"]
+        fitted[prot] = platt_fit([r["p"] for r in sel], [bool(r["right"]) for r in sel])
+    out = []
+    for r in rows:
+        if r["protocol"] == "out-of-fold":
+            k = r["params"].split("fold")[-1].split(".")[0]
+            ab = fitted.get(f"in-fold:{k}", (1.0, 0.0))
+        elif r["protocol"] == "out-of-source":
+            ab = fitted.get("in-fold:all", (1.0, 0.0))
+        else:
+            continue
+        out.append({**r, "p": round(platt_apply(r["p"], ab), 4), "map": ab})
+    return out
+
+
 def summarise(rows: Sequence[dict[str, Any]], cs: dict[str, Corpus],
               folds: Sequence[Sequence[str]]) -> dict[str, Any]:
     """Totals per protocol and corpus, calibration out of fold, nuisance changes."""
@@ -168,9 +216,13 @@ def summarise(rows: Sequence[dict[str, Any]], cs: dict[str, Corpus],
             "n": len(cs["authors"].items), "pct": round(100.0 * float(np.mean(
                 [r["right"] for r in infold])), 1)}
     heldout = [r for r in rows if r["protocol"] in ("out-of-fold", "out-of-source")]
+    recal = recalibrated(rows)
     cal = {}
     for name, sel in (("authors out-of-fold", [r for r in heldout if r["corpus"] == "authors"]),
-                      ("all held-out items", heldout)):
+                      ("all held-out items", heldout),
+                      ("authors out-of-fold, p mapped by a Platt map fitted on the fold's "
+                       "training items", [r for r in recal if r["corpus"] == "authors"]),
+                      ("all held-out items, p mapped likewise", recal)):
         if not sel:
             continue
         ps = [r["p"] for r in sel]
