@@ -30,6 +30,7 @@ from g2tr_belief.geometry import box_iou
 from g2tr_belief.observations import Detections, VideoInfo
 
 from .background import gain_normalise, median_background, snapshot
+from .grouping import group_pieces
 from .hands import HandFrame, detect_hands
 from .objects import ObjectBlob, describe, object_mask, split_regions
 from .params import PerceptionParams, load_params
@@ -240,6 +241,9 @@ def perceive(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS, *,
                                  flow_min=params.flow_min,
                                  changes=_change_masks(inter, clip.indices)
                                  if params.change_split else ())
+        if params.group_pieces:
+            window = int(round(params.group_s * clip.fps / step))
+            objects = group_pieces(objects, window, params.group_gap_px)
     else:
         objects = _per_frame_objects(norm, prep.labs, hands, table, prep.chroma, inter,
                                      clip.indices, split_by_change, carry)

@@ -77,6 +77,9 @@ class PerceptionParams:
     follow_flow: int = 0
     flow_min: float = 0.3
     change_split: int = 0
+    group_pieces: int = 0
+    group_s: float = 0.5
+    group_gap_px: float = 2.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -85,7 +88,7 @@ class PerceptionParams:
                 raise ParamsError(f"PerceptionParams.{f.name}: must be a number >= 0, got {v!r}")
         for name in ("inner_max", "changed_max", "covered_min", "end_iou", "wood_share",
                      "promote_iou", "moved_max", "follow_held", "match_min", "same_app_min",
-                     "follow_flow", "flow_min", "change_split"):
+                     "follow_flow", "flow_min", "change_split", "group_pieces"):
             if getattr(self, name) > 1.0:
                 raise ParamsError(f"PerceptionParams.{name}: a share, must be <= 1")
         if self.max_width < 64:
