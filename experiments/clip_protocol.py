@@ -8,9 +8,11 @@ after the perception and the engine have given it. What it provides:
 * folds (:func:`clip_folds`): 5 folds *by clip* within a corpus (every item of a clip in one
   fold), balanced by item count, deterministic;
 * cached perception (:func:`answers`): a clip's ``decode`` + ``evidence`` stages
-  (:func:`models.opencv.observe.prepare`) are saved once under ``experiments/runs/cache/`` and
-  the answers for one parameter set are saved there too, so a parameter search costs only the
-  ``hands`` + ``objects`` stages and the engine per clip and candidate;
+  (:func:`models.opencv.observe.prepare`) are saved once under ``experiments/runs/cache/``, the
+  observation log of one parameter set there too (:func:`perception_log`), and the answers
+  under the engine's code hash as well (:func:`engine_key`), so a parameter search costs only
+  the ``hands`` + ``objects`` stages and the engine per clip and candidate, and an engine
+  change only the engine;
 * nuisance copies of a clip (:func:`nuisance_video`): mirrored, brightness +-20%, re-encoded,
   scaled 0.75x, with the items' boxes mapped the same way (:func:`nuisance_box`);
 * metrics: :func:`score` (IoU >= 0.7 with the last-frame box, the paper's metric),
@@ -265,34 +267,73 @@ def prepared(path: Path, params: PerceptionParams, cache: Path = CACHE,
     return prep, secs
 
 
+_ENGINE: list[str] = []
+
+
+def engine_key() -> str:
+    """A hash of the engine's code and data (``g2tr_belief/``): answers are cached under it,
+    so a change to the engine (landed by others) recomputes them from the cached logs."""
+    if not _ENGINE:
+        h = hashlib.sha1()
+        base = ROOT / "g2tr_belief"
+        for f in sorted(base.rglob("*")):
+            if f.is_file() and f.suffix in (".py", ".json", ".toml", ".yaml", ".yml", ".csv"):
+                h.update(str(f.relative_to(base)).encode())
+                h.update(f.read_bytes())
+        _ENGINE.append(h.hexdigest()[:16])
+    return _ENGINE[0]
+
+
+def perception_log(path: Path, params: PerceptionParams, cache: Path = CACHE,
+                   store_prep: bool = True) -> tuple[ObservationLog, dict[str, Any]]:
+    """The perception's observation log of the clip ``path`` under ``params`` (cached by clip
+    and parameters: the engine does not enter it) and its ``meta`` (``perceive_s``,
+    ``prepare_s``, ``frames``, ``size``)."""
+    d = cache / "logs" / _key(CACHE_VERSION, _file_id(path), _params_key(params))
+    if (d / "meta.json").exists():
+        from g2tr_belief.observations import read_log
+
+        return read_log(d / "log.jsonl"), json.loads((d / "meta.json").read_text())
+    prep, prep_s = prepared(path, params, cache, store=store_prep)
+    t0 = time.perf_counter()
+    per = perceive(prep, params)
+    perceive_s = time.perf_counter() - t0
+    video, recs = to_records(per)
+    meta = {"perceive_s": round(perceive_s, 3), "prepare_s": round(prep_s, 3),
+            "frames": len(prep.clip.indices), "size": list(prep.clip.size)}
+    from g2tr_belief.observations import write_log
+
+    d.mkdir(parents=True, exist_ok=True)
+    write_log(d / "log.jsonl", video, recs)
+    (d / "meta.tmp").write_text(json.dumps(meta))
+    os.replace(d / "meta.tmp", d / "meta.json")
+    return ObservationLog(video=video, records=tuple(recs)), meta
+
+
 def answers(path: Path, instructions: Sequence[str], params: PerceptionParams,
             parse: Callable[[str], Any], parser_name: str,
             cache: Path = CACHE, store_prep: bool = True) -> list[dict[str, Any]]:
     """The engine's answer (``box`` in clip px or None, ``p``) to each instruction on the clip
-    ``path`` with the perception under ``params``; cached by clip, parameters and parser.
+    ``path`` with the perception under ``params``; cached by clip, parameters, engine code
+    (:func:`engine_key`) and parser, the perception's log by clip and parameters
+    (:func:`perception_log`).
 
     Each answer also carries ``perceive_s`` (the clip's ``hands`` + ``objects`` stages, s),
     ``prepare_s`` (its ``decode`` + ``evidence`` stages), ``frames`` (processed frames) and
     ``size`` (W, H).
     """
     key = _key(CACHE_VERSION, _file_id(path), _params_key(params), parser_name,
-               list(instructions))
+               list(instructions), engine_key())
     f = cache / "answers" / f"{key}.json"
     if f.exists():
         return list(json.loads(f.read_text()))
-    prep, prep_s = prepared(path, params, cache, store=store_prep)
-    t0 = time.perf_counter()
-    per = perceive(prep, params)
-    perceive_s = time.perf_counter() - t0
-    video, recs = to_records(per)
-    belief = Belief.from_log(ObservationLog(video=video, records=tuple(recs)))
+    log, meta = perception_log(path, params, cache, store_prep)
+    belief = Belief.from_log(log)
     out = []
     for ins in instructions:
         post = belief.posterior(parse(ins))
         out.append({"box": None if post.box is None else [round(float(x), 2) for x in post.box],
-                    "p": round(float(post.p), 4), "perceive_s": round(perceive_s, 3),
-                    "prepare_s": round(prep_s, 3), "frames": len(prep.clip.indices),
-                    "size": list(prep.clip.size)})
+                    "p": round(float(post.p), 4), **meta})
     f.parent.mkdir(parents=True, exist_ok=True)
     f.with_suffix(".tmp").write_text(json.dumps(out))
     os.replace(f.with_suffix(".tmp"), f)
