@@ -194,7 +194,7 @@ def _upstream(params: PerceptionParams) -> dict[str, float]:
 #: Parameters added after the answers cache began, left out of its key at their default (so
 #: answers cached before they existed, which they do not change at that value, stay valid).
 _LATER = ("follow_held", "match_min", "follow_px", "follow_s", "same_app_min", "group_pieces",
-          "group_s", "group_gap_px")
+          "group_s", "group_gap_px", "extend_off_table")
 
 
 #: Bumped when the code of the held-object following changes (answers with it on are cached

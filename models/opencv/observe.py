@@ -30,6 +30,7 @@ from g2tr_belief.geometry import box_iou
 from g2tr_belief.observations import Detections, VideoInfo
 
 from .background import gain_normalise, median_background, snapshot
+from .extent import extend_past_surface
 from .grouping import group_pieces
 from .hands import HandFrame, detect_hands
 from .objects import ObjectBlob, describe, object_mask, split_regions
@@ -244,6 +245,9 @@ def perceive(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS, *,
         if params.group_pieces:
             window = int(round(params.group_s * clip.fps / step))
             objects = group_pieces(objects, window, params.group_gap_px)
+        if params.extend_off_table:
+            objects = extend_past_surface(objects, prep.change, [h.arm for h in hands], table,
+                                          threshold=params.hand_threshold)
     else:
         objects = _per_frame_objects(norm, prep.labs, hands, table, prep.chroma, inter,
                                      clip.indices, split_by_change, carry)

@@ -80,6 +80,7 @@ class PerceptionParams:
     group_pieces: int = 0
     group_s: float = 0.5
     group_gap_px: float = 2.0
+    extend_off_table: int = 0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -88,7 +89,7 @@ class PerceptionParams:
                 raise ParamsError(f"PerceptionParams.{f.name}: must be a number >= 0, got {v!r}")
         for name in ("inner_max", "changed_max", "covered_min", "end_iou", "wood_share",
                      "promote_iou", "moved_max", "follow_held", "match_min", "same_app_min",
-                     "follow_flow", "flow_min", "change_split", "group_pieces"):
+                     "follow_flow", "flow_min", "change_split", "group_pieces", "extend_off_table"):
             if getattr(self, name) > 1.0:
                 raise ParamsError(f"PerceptionParams.{name}: a share, must be <= 1")
         if self.max_width < 64:
