@@ -25,12 +25,12 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
-from experiments.clip_protocol import CACHE, IOU_RIGHT, clip_folds, corpora, prepared
+from experiments.clip_protocol import CACHE, IOU_RIGHT, clip_folds, corpora, perception_log
 from g2tr_belief import Belief
 from g2tr_belief.geometry import box_iou
-from g2tr_belief.observations import ObservationLog
+from g2tr_belief.observations import Detections
 from g2tr_belief.query import parse_instruction
-from models.opencv.observe import OBJECT_SOURCE, perceive, to_records
+from models.opencv.observe import OBJECT_SOURCE
 from models.opencv.params import load_params
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -68,11 +68,10 @@ def diagnose(cache: Path = CACHE) -> list[dict[str, Any]]:
     for c in cs:
         for v in c.clips():
             params = load_params(FITTED / f"{fold_of[(c.name, v)]}.json")
-            prep, _ = prepared(c.video_dir / v, params, cache)
-            per = perceive(prep, params)
-            video, recs = to_records(per)
-            belief = Belief.from_log(ObservationLog(video=video, records=tuple(recs)))
-            objs = [r for r in recs if r.source == OBJECT_SOURCE]
+            log, _ = perception_log(c.video_dir / v, params, cache)
+            belief = Belief.from_log(log)
+            objs = [r for r in log.records
+                    if isinstance(r, Detections) and r.source == OBJECT_SOURCE]
             last = objs[-1]
             held = sum(any(r.extra.get("held", [])) for r in objs)
             ids = {i for r in objs for i in r.extra.get("ids", []) if i >= 0}
