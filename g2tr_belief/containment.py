@@ -251,8 +251,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             if ov[named] < p.occluder_min_overlap:
                 continue
             n = len(logw)
-            for k in logw:
-                logw[k] += math.log(p.occluder_accuracy if k == named else
+            for h in logw:
+                logw[h] += math.log(p.occluder_accuracy if h == named else
                                     (1 - p.occluder_accuracy) / max(n - 1, 1))
             evidence[f"occluder answer names track {named}"] = 1.0
         keys = list(logw)

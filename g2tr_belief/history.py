@@ -8,7 +8,6 @@ class and colour evidence. They never touch the tracker's mutable state.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 

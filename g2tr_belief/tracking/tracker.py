@@ -646,10 +646,13 @@ class MultiObjectTracker:
         The row is re-initialised at the detection (moving rows here, still ones by
         :meth:`_reacquire`) and the pair joins the matches. Returns the matches, extended."""
         t = self._t
+        runs = dets.runs
+        if runs is None:
+            return rows, cols
         M = dets.z.shape[0]
         free = np.ones(M, dtype=bool)
         free[cols] = False
-        free &= dets.runs >= 0
+        free &= runs >= 0
         if not free.any():
             return rows, cols
         matched = np.zeros(t.n, dtype=bool)
@@ -658,7 +661,7 @@ class MultiObjectTracker:
         add_r: list[int] = []
         add_c: list[int] = []
         for j in free.nonzero()[0].tolist():
-            own = (run_col == dets.runs[j]).nonzero()[0]
+            own = (run_col == runs[j]).nonzero()[0]
             if own.size and not matched[own[0]]:
                 r = int(own[0])
                 matched[r] = True
@@ -1155,7 +1158,7 @@ class MultiObjectTracker:
             version = int(d["version"])
             if version != _STATE_VERSION:
                 raise TrackerError(f"from_state: field 'version': {version} is not {_STATE_VERSION}")
-            kw = {}
+            kw: dict[str, Any] = {}
             defaults = TrackerParams()
             for f in fields(TrackerParams):
                 if f"param.{f.name}" not in d and f.name in _LEGACY_PARAMS:
