@@ -19,7 +19,7 @@ def _same(a, b):
     assert len(da["candidates"]) == len(db["candidates"])
     np.testing.assert_allclose(da["box"], db["box"], atol=1e-9)
     assert da["p"] == pytest.approx(db["p"], abs=1e-9)
-    for ca, cb in zip(da["candidates"], db["candidates"]):
+    for ca, cb in zip(da["candidates"], db["candidates"], strict=True):
         assert ca["p"] == pytest.approx(cb["p"], abs=1e-9)
 
 
