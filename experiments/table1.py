@@ -264,6 +264,24 @@ def fit_temperature(p: np.ndarray, ok: np.ndarray) -> float:
     return float(math.exp(minimize_scalar(nll, bounds=(-3.0, 3.0), method="bounded").x))
 
 
+def platt(p: np.ndarray, a: float, b: float) -> np.ndarray:
+    """``sigmoid(a logit(p) + b)``: a temperature (``1 / a``) and a bias on the log-odds."""
+    q = _clip(np.asarray(p, dtype=float))
+    return 1.0 / (1.0 + np.exp(-(a * np.log(q / (1 - q)) + b)))
+
+
+def fit_platt(p: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
+    """The ``(a, b)`` minimising the NLL of ``ok`` under ``platt(p, a, b)`` (Platt scaling)."""
+    from scipy.optimize import minimize
+
+    def nll(ab: np.ndarray) -> float:
+        q = _clip(platt(p, float(ab[0]), float(ab[1])))
+        return float(-np.mean(ok * np.log(q) + (1 - ok) * np.log(1 - q)))
+    res = minimize(nll, np.array([1.0, 0.0]), method="Nelder-Mead",
+                   options={"xatol": 1e-6, "fatol": 1e-9, "maxiter": 2000})
+    return float(res.x[0]), float(res.x[1])
+
+
 def calibration(p: np.ndarray, ok: np.ndarray) -> dict[str, Any]:
     """ECE (10 equal-width bins), Brier, NLL, reliability bins, mean p of right/wrong answers."""
     p, ok = np.asarray(p, dtype=float), np.asarray(ok, dtype=float)
@@ -310,6 +328,10 @@ def summarize(rows: Sequence[dict[str, Any]], corpus_seed: int, fit_seed: int | 
             c.update(calibration(scaled(p, temp), ok))
             c.update({"temperature": round(temp, 4), "fitted_on": f"corpus seed {fit_seed}",
                       "in_sample": False})
+            a, b = fit_platt(fp, fok)
+            pl = calibration(platt(p, a, b), ok)
+            c["platt"] = {"a": round(a, 4), "b": round(b, 4),
+                          **{k: pl[k] for k in ("ece", "brier", "nll")}}
         else:
             c.update(raw)
             c.update({"temperature": 1.0, "fitted_on": None, "in_sample": False})
@@ -503,6 +525,13 @@ def _write(out: dict[str, Any], res: Path) -> None:
         lines.append(f"| {m} | {c['raw']['ece']} | {c['raw']['brier']} | {c['raw']['nll']} | "
                      f"{c['temperature']} ({c['fitted_on']}) | {c['ece']} | {c['brier']} | "
                      f"{c['nll']} | {c['mean_p_right']} | {c['mean_p_wrong']} |")
+    platts = {m: c["platt"] for m, c in out["calibration"].items() if "platt" in c}
+    if platts:
+        lines += ["", "With a Platt map instead (`sigmoid(a logit(p) + b)`, a temperature and a "
+                  "bias, fitted on the same other corpus seed):", "",
+                  "| method | a | b | ECE | Brier | NLL |", "|---|---|---|---|---|---|"]
+        lines += [f"| {m} | {c['a']} | {c['b']} | {c['ece']} | {c['brier']} | {c['nll']} |"
+                  for m, c in platts.items()]
     lines += ["", f"Reliability diagram: `{_shown(res / 'table1_reliability.png')}`.", "",
               "Fitted cards (`belief-fitted`): "
               f"`{out['fitted_cards']['file']}`, fitted in {out['fitted_cards']['fit_s']} s."]

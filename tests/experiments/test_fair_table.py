@@ -301,3 +301,16 @@ def test_sweeps_tiny(tmp_path):
             assert all(0.0 <= p["accuracy"] <= 100.0 and p["n"] >= 2 for p in pts)
     assert (tmp_path / "sweep_outlier.png").stat().st_size > 0
     assert (tmp_path / "sweep_chooser.png").stat().st_size > 0
+
+
+def test_platt_map_recovers_the_map_answers_were_drawn_with() -> None:
+    from experiments.table1 import fit_platt, platt
+
+    rng = np.random.default_rng(3)
+    p = rng.uniform(0.05, 0.99, 20000)
+    truth_a, truth_b = 0.4, 0.5  # an overconfident model, biased low
+    ok = (rng.uniform(size=p.size) < platt(p, truth_a, truth_b)).astype(float)
+    a, b = fit_platt(p, ok)
+    assert a == pytest.approx(truth_a, abs=0.05) and b == pytest.approx(truth_b, abs=0.08)
+    # the identity map is platt(p, 1, 0)
+    np.testing.assert_allclose(platt(p, 1.0, 0.0), np.clip(p, 1e-6, 1 - 1e-6), rtol=1e-9)
