@@ -266,8 +266,10 @@ def fit_temperature(p: np.ndarray, ok: np.ndarray) -> float:
 
 def platt(p: np.ndarray, a: float, b: float) -> np.ndarray:
     """``sigmoid(a logit(p) + b)``: a temperature (``1 / a``) and a bias on the log-odds."""
+    from scipy.special import expit
+
     q = _clip(np.asarray(p, dtype=float))
-    return 1.0 / (1.0 + np.exp(-(a * np.log(q / (1 - q)) + b)))
+    return expit(a * np.log(q / (1 - q)) + b)  # type: ignore[no-any-return]
 
 
 def fit_platt(p: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
