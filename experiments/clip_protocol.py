@@ -350,19 +350,10 @@ def score(answer: dict[str, Any], box: Sequence[float]) -> tuple[float, bool]:
 # reliability of p
 
 def ece(ps: Sequence[float], right: Sequence[bool], n_bins: int = 10) -> float:
-    """Expected calibration error: over ``n_bins`` equal-width bins of ``p`` in [0, 1], the
-    item-weighted mean of |accuracy - mean p| (0 for no items)."""
-    p = np.asarray(ps, dtype=np.float64)
-    r = np.asarray(right, dtype=np.float64)
-    if len(p) == 0:
-        return 0.0
-    b = np.minimum((p * n_bins).astype(int), n_bins - 1)
-    tot = 0.0
-    for k in range(n_bins):
-        sel = b == k
-        if sel.any():
-            tot += sel.sum() * abs(r[sel].mean() - p[sel].mean())
-    return float(tot / len(p))
+    """Expected calibration error (:func:`experiments.reliability.ece`, the one definition)."""
+    from experiments.reliability import ece as _ece
+
+    return _ece(ps, right, n_bins)
 
 
 def p_bins(ps: Sequence[float], right: Sequence[bool],

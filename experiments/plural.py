@@ -96,9 +96,9 @@ def _answer(truth: Any, source: str, seed: int, parse: Any, cards: Any) -> dict[
 
 
 def _ece(p: np.ndarray, y: np.ndarray, bins: int = 10) -> float:
-    idx = np.minimum((p * bins).astype(int), bins - 1)
-    return float(sum(abs(p[idx == b].mean() - y[idx == b].mean()) * (idx == b).mean()
-                     for b in range(bins) if (idx == b).any()))
+    from experiments.reliability import ece
+
+    return ece(p, y, bins)
 
 
 def evaluate(truths: Sequence[Any], seeds: int, parser: str = "rules",

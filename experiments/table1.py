@@ -286,16 +286,11 @@ def fit_platt(p: np.ndarray, ok: np.ndarray) -> tuple[float, float]:
 
 def calibration(p: np.ndarray, ok: np.ndarray) -> dict[str, Any]:
     """ECE (10 equal-width bins), Brier, NLL, reliability bins, mean p of right/wrong answers."""
+    from experiments.reliability import ece as _ece
+    from experiments.reliability import reliability_bins
+
     p, ok = np.asarray(p, dtype=float), np.asarray(ok, dtype=float)
-    edges = np.linspace(0, 1, 11)
-    bins, ece = [], 0.0
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        sel = (p >= lo) & ((p < hi) | (hi == 1.0))
-        if sel.any():
-            bins.append({"p_lo": round(lo, 1), "p_hi": round(hi, 1), "n": int(sel.sum()),
-                         "mean_p": round(float(p[sel].mean()), 3),
-                         "accuracy": round(float(ok[sel].mean()), 3)})
-            ece += sel.mean() * abs(p[sel].mean() - ok[sel].mean())
+    bins, ece = reliability_bins(p, ok), _ece(p, ok)
     q = _clip(p)
     return {"ece": round(float(ece), 4), "brier": round(float(np.mean((p - ok) ** 2)), 4),
             "nll": round(float(-np.mean(ok * np.log(q) + (1 - ok) * np.log(1 - q))), 4),
