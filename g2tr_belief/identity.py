@@ -115,22 +115,25 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
             out[f"class word '{query.object_class}'"] = np.log(
                 np.array([ip.class_word_unknown if p is None else max(p, CLASS_WORD_FLOOR)
                           for p in ps]))
-    colours = [a for a in query.attributes if a not in ("left", "right", "top", "bottom",
-                                                         "dirty", "big", "small", "large")]
+    colours = [a for a in query.attributes if a not in (
+        "left", "right", "near", "far", "top", "bottom", "dirty", "big", "small", "large")]
     for c in colours:
         if any(tv.colors for tv in tracks):
             out[f"colour '{c}'"] = np.log(np.array(
                 [max(tv.colors.get(c, 0.0), ip.colour_floor) if tv.colors else ip.colour_unknown
                  for tv in tracks]))
-    for side in ("left", "right"):
+    for side in ("left", "right", "near", "far"):
         if side in query.attributes:
             last = [tv.box_at(tv.last_seen) for tv in tracks]
-            xs = np.array([np.nan if b is None else float(box_centre(b)[0]) for b in last])
+            # left / right by the centre's x; near / far (to the camera) by its y, the nearest
+            # lowest in the image
+            axis = 0 if side in ("left", "right") else 1
+            xs = np.array([np.nan if b is None else float(box_centre(b)[axis]) for b in last])
             # a soft ranking among the tracks that fit the other evidence so far
             base = np.zeros(n)
             for v in out.values():
                 base = base + v
-            order = np.argsort(xs if side == "left" else -xs)
+            order = np.argsort(xs if side in ("left", "far") else -xs)  # far: smallest y
             lik = np.full(n, ip.side_floor)
             plausible = [i for i in order if np.isfinite(xs[i])
                          and base[i] > base.max() - ip.side_plausible_log]

@@ -202,7 +202,8 @@ _VERB_RULES: tuple[tuple[str, str, str], ...] = (
 
 #: "the can to the right of the banana", "the cup beside the bowl": a place beside another object.
 _SPATIAL = re.compile(r"\b((?:to the |on the )?(?:left|right) of|beside|next to|by the side of|"
-                      r"alongside|close to|near(?:est)? to|near)\s+(the |a |my |your )"
+                      r"alongside|(?:close|closest|nearest|near) to|nearest|near)\s+"
+                      r"(the |a |my |your )"
                       r"([a-z]+(?: [a-z]+)?)")
 
 #: "the ball (that is) in the brown cup": where the wanted object is, in words.
@@ -363,6 +364,13 @@ def parse_instruction(text: str) -> Query:
         if side not in attrs and re.search(rf"\b(on|to) the {side}\b|\b{side}(most)?\b",
                                            body_sides):
             attrs = attrs + (side,)
+    # depth from the camera's point of view (the person's, who looks with it): "the cup closest
+    # to me" is the nearest the camera, lowest in the image; "furthest from me" the farthest
+    if re.search(r"\b(closest|nearest|close) to (me|you|us)\b", body_sides):
+        attrs = attrs + ("near",)
+    elif re.search(r"\b(furthest|farthest|far(thest)? away|furthest away) from (me|you|us)\b",
+                   body_sides):
+        attrs = attrs + ("far",)
     verb: str | None = None
     role = "object"
     for pat, v, r in _VERB_RULES:

@@ -304,3 +304,36 @@ def test_right_of_the_banana_by_hand(make_view) -> None:
     assert ll[2] - ll[1] > 2.0
     # nothing called a banana was seen: the words say nothing
     assert spatial_loglik("right_of", "banana", [left, right], 10, pp).tolist() == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("text, attr", [("Point to the box furthest from me", "far"),
+                                        ("Give me the cup closest to me", "near"),
+                                        ("Hand me the cup nearest to me", "near")])
+def test_near_and_far_from_the_person_are_depth_attributes(text: str, attr: str) -> None:
+    q = parse_instruction(text)
+    assert attr in q.attributes and q.relations == ()
+
+
+def test_nearest_the_bowl_is_beside_the_bowl() -> None:
+    q = parse_instruction("Take the cup nearest the bowl")
+    assert [(r.kind, r.ref) for r in q.relations] == [("beside", "bowl")]
+
+
+def test_the_cup_closest_to_me_is_the_lowest_in_the_image(make_view) -> None:
+    from g2tr_belief.identity import IdentityEvidence, IdentityParams, identity_loglik
+
+    f = np.arange(0, 5)
+    far = make_view(1, f, [100.0, 50.0, 140.0, 90.0], classes={"cup": 1.0})
+    near = make_view(2, f, [300.0, 400.0, 340.0, 440.0], classes={"cup": 1.0})
+    mid = make_view(3, f, [200.0, 200.0, 240.0, 240.0], classes={"cup": 1.0})
+    ip = IdentityParams()
+    for text, order in (("Give me the cup closest to me", [2, 3, 1]),
+                        ("Point to the cup furthest from me", [1, 3, 2])):
+        out = identity_loglik([far, near, mid], parse_instruction(text), IdentityEvidence())
+        term = out["'near'" if "closest" in text else "'far'"]
+        ranked = [t.id for _, t in sorted(zip(-term, [far, near, mid], strict=True),
+                                          key=lambda x: x[0])]
+        assert ranked == order
+        # the first gets side_top, the next side_top * side_decay, and so on
+        assert sorted(np.exp(term), reverse=True) == pytest.approx(
+            [ip.side_top, ip.side_top * ip.side_decay, ip.side_top * ip.side_decay ** 2])
