@@ -33,6 +33,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from experiments.reliability import ece  # noqa: F401  (re-exported: the one ECE)
 from g2tr_belief import Belief
 from g2tr_belief.geometry import box_iou
 from g2tr_belief.observations import ObservationLog
@@ -348,13 +349,6 @@ def score(answer: dict[str, Any], box: Sequence[float]) -> tuple[float, bool]:
 
 # ---------------------------------------------------------------------------------------------
 # reliability of p
-
-def ece(ps: Sequence[float], right: Sequence[bool], n_bins: int = 10) -> float:
-    """Expected calibration error (:func:`experiments.reliability.ece`, the one definition)."""
-    from experiments.reliability import ece as _ece
-
-    return _ece(ps, right, n_bins)
-
 
 def p_bins(ps: Sequence[float], right: Sequence[bool],
            edges: Sequence[float] = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)) -> list[dict[str, Any]]:

@@ -33,6 +33,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from experiments.reliability import ece
+
 __all__ = ["plural_truths", "score_set", "evaluate", "main"]
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -95,12 +97,6 @@ def _answer(truth: Any, source: str, seed: int, parse: Any, cards: Any) -> dict[
             "plural_parse": q.count is not None}
 
 
-def _ece(p: np.ndarray, y: np.ndarray, bins: int = 10) -> float:
-    from experiments.reliability import ece
-
-    return ece(p, y, bins)
-
-
 def evaluate(truths: Sequence[Any], seeds: int, parser: str = "rules",
              sources: Sequence[str] = ("simulated", "oracle")) -> dict[str, Any]:
     """The figures of the module docstring for each source."""
@@ -145,7 +141,7 @@ def _summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "parsed_plural": pct([r["plural_parse"] for r in rows]),
             "mean_set_p_right": round(float(ps[ys == 1].mean()), 3) if (ys == 1).any() else None,
             "mean_set_p_wrong": round(float(ps[ys == 0].mean()), 3) if (ys == 0).any() else None,
-            "set_p_ece": round(_ece(ps, ys), 3) if len(ps) else None, "by": by}
+            "set_p_ece": round(ece(ps, ys), 3) if len(ps) else None, "by": by}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

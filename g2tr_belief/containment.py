@@ -293,9 +293,10 @@ def _occluder_track(tracks: Sequence[TrackView], exclude: int, f: int, box: NDAr
     ``box`` most, when by at least ``min_overlap``."""
     best, k = 0.0, None
     for tv in tracks:
-        if tv.id == exclude:
+        b = tv.box_at(f) if tv.id != exclude else None
+        if b is None:
             continue
-        ov = _box_overlap_at(tracks, tv.id, f, box)
+        ov = max(overlap_fraction(b, box), overlap_fraction(box, b))
         if ov > best:
             best, k = ov, tv.id
     return k if best >= min_overlap else None

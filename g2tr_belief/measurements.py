@@ -80,8 +80,8 @@ class FrameMeasurements:
     live_runs : the tracker runs following their object at this frame (from their first to
         their last look), whether or not they saw it here; ``None`` when no run box is here.
     vouched : (N,) bool: boxes that are objects, not clutter: a phrase grounder's answers where
-        no detector stream runs (the options G2TR's chooser saw), and the runs' boxes; ``None``
-        on a detector stream's frames.
+        no detector stream runs (the options G2TR's chooser saw); ``None`` on a detector
+        stream's frames. A run's own boxes are confirmed by the tracker (``run_birth_hits``).
     dense : a whole-image detector looked at this frame (what it did not report was not seen).
     steps : the tracker steps on this frame. A frame only a single-object run looked at says
         nothing of the other objects: with a detector stream present, the run's boxes join at
@@ -252,7 +252,7 @@ class MeasurementBuilder:
             colors.append(None)
             apps.append(None)
             runs.append(r.run_id)
-            vouch.append(True)
+            vouch.append(False)  # a run's own box: the tracker confirms it (run_birth_hits)
         B = np.array(boxes, dtype=np.float64).reshape(-1, 4)
         steps = dense or (not has_dense_source and bool(boxes))
         return FrameMeasurements(

@@ -35,7 +35,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -715,31 +715,43 @@ def generate(n_pairs: int, rng: np.random.Generator, like_paper: bool = False
     """
     if n_pairs < 0:
         raise ValueError(f"n_pairs: must be >= 0, got {n_pairs}")
-    out: list[dict[str, Any]] = []
     seen: set[str] = set()
+    out = []
     for k, want in enumerate(_targets(n_pairs, like_paper, rng)):
-        for _attempt in range(400):
+        def scene(k: int = k, want: dict[str, str] = want) -> tuple[dict[str, Any], Any] | None:
             n_act = 1 if want["int"] == "SI" else int(rng.integers(2, 6))
             s = _random_scene(rng, n_actions=n_act, want_po=want["obs"] == "PO",
                               want_sc=want["sp"] == "SC", index=k)
-            if s is None or _signature(s) in seen:
-                continue
-            try:
-                world = simulate(load_script(s))
-            except ScriptError:
-                continue
-            q = _pick_query(world, want, rng)
-            if q is None:
-                continue
-            s["queries"] = [q]
-            s["tags"] = sorted({a["verb"] for a in s["actions"]})
-            seen.add(_signature(s))
-            out.append(s)
-            break
-        else:
-            raise RuntimeError(f"pair {k}: no scene with tags {sorted(want.values())} in 400 "
-                               f"tries")
+            return None if s is None else (s, want)
+        out.append(_draw_scene(scene, lambda world, want: _pick_query(world, want, rng), seen,
+                               f"pair {k}: no scene with tags {sorted(want.values())}"))
     return out
+
+
+def _draw_scene(scene: Callable[[], tuple[dict[str, Any], Any] | None],
+                pick: Callable[[Any, Any], dict[str, Any] | None],
+                seen: set[str], what: str, tries: int = 400) -> dict[str, Any]:
+    """Draw scenes (``scene()``: a script and what ``pick`` needs of its draw, ``None`` for a
+    failed draw) until one, new to ``seen`` and simulating cleanly, has a query
+    (``pick(world, that)``, ``None`` for none); it gets that one query and its verbs as tags, and
+    joins ``seen``. Raises after ``tries`` draws."""
+    for _attempt in range(tries):
+        drawn = scene()
+        if drawn is None or _signature(drawn[0]) in seen:
+            continue
+        s, that = drawn
+        try:
+            world = simulate(load_script(s))
+        except ScriptError:
+            continue
+        q = pick(world, that)
+        if q is None:
+            continue
+        s["queries"] = [q]
+        s["tags"] = sorted({a["verb"] for a in s["actions"]})
+        seen.add(_signature(s))
+        return s
+    raise RuntimeError(f"{what} in {tries} tries")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -1013,26 +1025,12 @@ def generate_plural(n_pairs: int, rng: np.random.Generator) -> list[dict[str, An
     out: the detector streams the sources simulate name classes, not colours."""
     if n_pairs < 0:
         raise ValueError(f"n_pairs: must be >= 0, got {n_pairs}")
-    out: list[dict[str, Any]] = []
     seen: set[str] = set()
+    out = []
     for k in range(n_pairs):
-        for _attempt in range(400):
+        def scene(k: int = k) -> tuple[dict[str, Any], Any] | None:
             s = _plural_scene(rng, k)
-            if s is None or _signature(s) in seen:
-                continue
-            verb = s.pop("plural_verb")
-            try:
-                world = simulate(load_script(s))
-            except ScriptError:
-                continue
-            q = _pick_plural_query(world, verb, rng)
-            if q is None:
-                continue
-            s["queries"] = [q]
-            s["tags"] = sorted({a["verb"] for a in s["actions"]})
-            seen.add(_signature(s))
-            out.append(s)
-            break
-        else:
-            raise RuntimeError(f"plural pair {k}: no scene in 400 tries")
+            return None if s is None else (s, s.pop("plural_verb"))
+        out.append(_draw_scene(scene, lambda world, verb: _pick_plural_query(world, verb, rng),
+                               seen, f"plural pair {k}: no scene"))
     return out
