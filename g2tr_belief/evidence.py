@@ -9,6 +9,7 @@ boxes and the hand boxes per detector frame.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Annotated
@@ -52,6 +53,21 @@ class EvidenceState:
     saw_hand_detector: bool = False
 
 
+#: A class question about what hid an object (G2TR's re-prompt: "Where did the ball go? Give
+#: the object that partially or completely hid the ball ..."): its answer names the occluder.
+_OCCLUDER_QUESTION = re.compile(r"\bwhere did\b.*\bgo\b|\b(hid|hide|hides|hidden|hiding|"
+                                r"occlud\w*|covered|covering)\b", re.IGNORECASE)
+
+
+def about_occluder(rec: ClassAnswer) -> bool:
+    """Whether a class answer names the object that hid another (the re-prompt's question, or a
+    record marked ``extra.step == "occluder_class"``), not the object the instruction asks
+    for: it is no evidence of the asked object's class."""
+    if rec.extra.get("step") == "occluder_class":
+        return True
+    return rec.extra.get("step") != "class" and bool(_OCCLUDER_QUESTION.search(rec.question))
+
+
 class EvidenceStore:
     """Frame-free and framed evidence, and the hand boxes."""
 
@@ -84,7 +100,7 @@ class EvidenceStore:
         """Class answers, choices and phrase detections, each with its source's card."""
         return IdentityEvidence(
             class_answers=tuple((r, cards.for_source("class", r.source)) for r in self._frame_free
-                                if isinstance(r, ClassAnswer)),
+                                if isinstance(r, ClassAnswer) and not about_occluder(r)),
             choices=tuple((r, cards.for_source("choice", r.source)) for r in self._framed
                           if isinstance(r, Choice)),
             phrases=tuple((r, cards.for_source("detector", r.source)) for r in self._framed

@@ -80,6 +80,8 @@ _STATE_VERSION = 1
 _LEGACY_PARAMS: dict[str, Any] = {
     "run_birth_hits": lambda kw: kw.get("birth_hits", 3),
     "run_rejoin": lambda kw: False,
+    "low_score_gate_d2": lambda kw: kw.get("gate_d2", 40.0),
+    "cascade": lambda kw: False,
 }
 
 
@@ -138,6 +140,12 @@ class TrackerParams:
         Hits (frames matched, including the birth) that confirm a tentative track.
     birth_min_score : float
         Detections scoring under this may update tracks but never start one.
+    low_score_gate_d2 : float
+        Gate of a detection scoring under ``birth_min_score`` (ByteTrack's low-score stage): it
+        may continue a track only close to where the track was predicted. A low score says the
+        box is as likely clutter as an object, so a far one is not allowed to drag a track (and
+        its velocity) across the image. 13.28 is the chi-square(4) 0.99 quantile; the default
+        gate ``gate_d2`` applies to the other detections.
     tentative_max_misses : int
         A tentative track missing more consecutive frames than this dies.
     max_coast : int
@@ -179,6 +187,12 @@ class TrackerParams:
         A run's detection no track took stays on its run's track when that track went
         unmatched (the run moved further than the motion model allows), instead of starting a
         new one (:meth:`MultiObjectTracker._rejoin_runs`).
+    cascade : bool
+        Associate in two stages (DeepSORT's matching cascade): the tracks followed now (and any
+        track a run in this frame is joined to) take their detections first, the dormant and
+        frozen ones only what is left. In one assignment, which matches as many gated pairs as
+        it can, a dormant track could take the box a moving track arrived at, pushing the
+        moving track onto a far box (two identical cups swapped while one was unseen).
     """
 
     accel_std_pos: float = 0.02
@@ -197,6 +211,7 @@ class TrackerParams:
     max_cost: float = 1.0e6
     birth_hits: int = 3
     birth_min_score: float = 0.3
+    low_score_gate_d2: float = 13.28
     tentative_max_misses: int = 1
     max_coast: int = 10
     velocity_damping: float = 0.9
@@ -214,10 +229,12 @@ class TrackerParams:
     frozen_matchable: bool = True
     run_birth_hits: int = 1
     run_rejoin: bool = True
+    cascade: bool = True
 
     def __post_init__(self) -> None:
         positive = ("accel_std_pos", "accel_std_size", "meas_std_pos", "meas_std_size",
                     "min_scale_px", "init_pos_std", "init_size_std", "init_vel_std", "gate_d2",
+                    "low_score_gate_d2",
                     "dormant_gate_d2", "dormant_pos_std", "dormant_size_std", "max_cost",
                     "run_gate_d2")
         for name in positive:
@@ -469,7 +486,7 @@ class MultiObjectTracker:
         rows = cols = _EMPTY_I
         if t.n and M:
             hyp = self._hypothesise(dets, still, s2)
-            rows, cols = associate(hyp.cost, self.params.max_cost)
+            rows, cols = self._associate(hyp.cost, still, dets.runs)
             self._update(dets, hyp, rows, cols, still)
             if dets.runs is not None and self.params.run_rejoin:
                 rows, cols = self._rejoin_runs(dets, rows, cols, still)
@@ -590,6 +607,9 @@ class MultiObjectTracker:
                 gate[t.frozen[:n]] = -1.0
             row_cost += p.dormant_cost * still
             infeasible = d2 > gate[:, None]
+        low = dets.scores < p.birth_min_score
+        if low.any() and p.low_score_gate_d2 < p.gate_d2:
+            infeasible[:, low] |= d2[:, low] > p.low_score_gate_d2
         cost = 0.5 * d2
         cost += row_cost[:, None]
         if dets.labels is not None and self._vocab:
@@ -607,6 +627,34 @@ class MultiObjectTracker:
             self._run_term(cost, infeasible, d2, dets.runs, dets.live)
         cost[infeasible] = p.max_cost
         return _Hypotheses(cost, S_inv, r)
+
+    def _associate(self, cost: FloatArray, still: BoolArray | None,
+                   runs: IntArray | None) -> tuple[IntArray, IntArray]:
+        """Gated assignment (:func:`associate`), in the two stages of ``params.cascade``: the
+        rows followed now first, then the still rows (dormant, frozen) on the columns left.
+        A still row joined to a run with a detection here goes with the first stage."""
+        mc = self.params.max_cost
+        if still is None or not self.params.cascade or not still.any() or still.all():
+            return associate(cost, mc)
+        first = ~still
+        if runs is not None:
+            run_col = self._t.run[: self._t.n]
+            first |= (run_col >= 0) & np.isin(run_col, runs)
+        r1 = first.nonzero()[0]
+        r2 = (~first).nonzero()[0]
+        a_r, a_c = associate(cost[r1], mc)
+        rows, cols = r1[a_r], a_c
+        free = np.ones(cost.shape[1], dtype=bool)
+        free[a_c] = False
+        if r2.size and free.any():
+            fc = free.nonzero()[0]
+            b_r, b_c = associate(cost[np.ix_(r2, fc)], mc)
+            if b_r.size:
+                rows = np.concatenate([rows, r2[b_r]])
+                cols = np.concatenate([cols, fc[b_c]])
+                order = np.argsort(rows, kind="stable")
+                rows, cols = rows[order], cols[order]
+        return rows, cols
 
     def _appearance_term(self, cost: FloatArray, infeasible: BoolArray, app: FloatArray,
                          still: BoolArray | None) -> None:

@@ -180,3 +180,28 @@ def test_contributions_add_up_to_the_hand_computed_posterior(make_view):
     # class 1, 1, 1e-3; colour 0.9, 0.03, 1; choice 0.8, 0.1, 0.1
     hand = np.array([1 * 0.9 * 0.8, 1 * 0.03 * 0.1, 1e-3 * 1 * 0.1])
     np.testing.assert_allclose(post, hand / hand.sum(), rtol=1e-12)
+
+
+def test_a_class_answer_naming_the_occluder_is_no_evidence_of_the_asked_object() -> None:
+    from g2tr_belief.evidence import EvidenceStore, about_occluder
+    from g2tr_belief.likelihoods import Cards
+
+    asked = ClassAnswer(source="gpt-4o", question="INTERACTION: wipe OBJECT: cloth (Remove the "
+                        "cloth that I wiped the table with). Return that object in 1 word.",
+                        label="ball", extra={"step": "class"})
+    # G2TR's re-prompt (src/: "Where did {obj} go? ..."): its answer is the occluder's class
+    hid = ClassAnswer(source="gpt-4o", question="Where did ball go? Give the object that "
+                      "partially or completely hid the ball. Return only the object that hid the "
+                      "ball. Return that object in 1 word.", label="cup")
+    marked = ClassAnswer(source="gpt-4o", question="Which object?", label="box",
+                         extra={"step": "occluder_class"})
+    # a record that says it is the class question counts, whatever its wording
+    hidden_word = ClassAnswer(source="gpt-4o", question="What is the hidden object?",
+                              label="ball", extra={"step": "class"})
+    assert [about_occluder(r) for r in (asked, hid, marked, hidden_word)] == \
+        [False, True, True, False]
+    st = EvidenceStore()
+    for r in (asked, hid, marked, hidden_word):
+        st.add(r)
+    kept = [a for a, _ in st.identity(Cards()).class_answers]
+    assert kept == [asked, hidden_word]

@@ -54,13 +54,15 @@ def _explain(d: Path, qi: int, seed: int) -> tuple[str, object]:
     return b.explain(q), b.posterior(q)
 
 
-@pytest.mark.parametrize("seed", [
-    pytest.param(0, marks=pytest.mark.xfail(strict=True, reason=(
-        "the tracker swaps the two cloths' tracks during the wipe: the answer's track holds no "
-        "segment of it, and the belief names a move of the answer's track at 7.8-12.0 s"))),
-    1, 2, 3, 4])
+@pytest.mark.parametrize("seed", range(5))
 def test_demo_explains_the_wipe_at_its_time(demo_dir: Path, seed: int) -> None:
+    from g2tr_belief.geometry import box_iou_inclusive
+    from models.truth import load_truth
+
     text, post = _explain(demo_dir, 0, seed)
+    truth = load_truth(demo_dir)
+    want = truth.answer_box_of("cloth_a", truth.current_frame)
+    assert box_iou_inclusive(np.asarray(post.to_dict()["box"]), want) >= 0.7, text
     m = re.search(r"Event: most likely at ([\d.]+) s \(90% interval ([\d.]+)-([\d.]+) s\); (.*) "
                   r"\(p=", text)
     assert m is not None, text

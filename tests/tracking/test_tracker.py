@@ -185,9 +185,12 @@ def test_checkpoint_written_before_the_roles_refactor_loads() -> None:
     t = MultiObjectTracker.from_state(d["state"])
     new = t.to_state()
     # parameters added since resume as that code ran: every run box needed three hits, no
-    # run was rejoined
-    assert set(new) - set(d["state"]) == {"param.run_birth_hits", "param.run_rejoin"}
-    assert (new["param.run_birth_hits"], new["param.run_rejoin"]) == (3, False)
+    # run was rejoined, a low-score box had the gate of any other, one assignment took all rows
+    assert set(new) - set(d["state"]) == {"param.run_birth_hits", "param.run_rejoin",
+                                          "param.low_score_gate_d2", "param.cascade"}
+    assert (new["param.run_birth_hits"], new["param.run_rejoin"], new["param.cascade"]) == \
+        (3, False, False)
+    assert new["param.low_score_gate_d2"] == new["param.gate_d2"] == 40.0
     for k, v in d["state"].items():
         np.testing.assert_array_equal(np.asarray(new[k]), np.asarray(v), err_msg=k)
     assert t.frozen.sum() == 1
@@ -406,3 +409,69 @@ def test_a_run_never_takes_a_track_another_live_run_follows() -> None:
     (b,) = r.det_track.tolist()
     assert b != a and b in r.born.tolist()
     assert t.run_of(a) == 0 and t.run_of(b) == 1 and r.switches == ()
+
+
+def _d2_next(t: MultiObjectTracker, tid: int, z: np.ndarray) -> float:
+    """Squared Mahalanobis distance of ``z`` ([cx, cy, w, h]) from the track's prediction one
+    frame ahead, from the Kalman functions (Q and R scale with the estimate's w h)."""
+    p = t.params
+    x, P = t.state_of(tid)
+    s2 = x[2] * x[3]
+    accel = (p.accel_std_pos, p.accel_std_pos, p.accel_std_size, p.accel_std_size)
+    xp, Pp = predict(x, P, s2 * cv_model(1.0, accel).Q, dt=1, symmetrise=False)
+    r = s2 * np.array([p.meas_std_pos, p.meas_std_pos, p.meas_std_size, p.meas_std_size]) ** 2
+    S = Pp[:4, :4] + np.diag(r)
+    y = z - xp[:4]
+    return float(y @ np.linalg.solve(S, y))
+
+
+@pytest.mark.parametrize(("score", "target_d2", "matched"), [
+    (0.9, 25.0, True),    # a confident box far out in the gate: a manoeuvre, followed
+    (0.2, 25.0, False),   # a low-score box as far: as likely clutter, it may not drag the track
+    (0.2, 5.0, True),     # a low-score box near the prediction continues the track
+])
+def test_low_score_boxes_continue_a_track_only_near_its_prediction(
+        score: float, target_d2: float, matched: bool) -> None:
+    t = MultiObjectTracker()
+    for f in range(10):
+        r = step_boxes(t, f, [box(200, 200)])
+    tid = int(r.det_track[0])
+    # the offset along x that puts the box at target_d2 from the prediction (d2 is quadratic)
+    unit = _d2_next(t, tid, np.array([201.0, 200.0, 40.0, 40.0]))
+    dx = math.sqrt(target_d2 / unit)
+    assert _d2_next(t, tid, np.array([200.0 + dx, 200.0, 40.0, 40.0])) == pytest.approx(target_d2)
+    assert t.params.low_score_gate_d2 < 25.0 < t.params.gate_d2
+    r = t.step(10, np.array([box(200 + dx, 200)]), np.array([score]))
+    assert (int(r.det_track[0]) == tid) is matched
+    if not matched:  # left unmatched, and too weak to start a track of its own
+        assert r.det_track[0] == -1 and r.born.size == 0
+        np.testing.assert_allclose(t.box_at(tid, 10), box(200, 200), atol=1e-6)
+
+
+@pytest.mark.parametrize("cascade", [False, True])
+def test_a_dormant_track_does_not_take_the_box_a_moving_track_arrived_at(cascade: bool) -> None:
+    # A (70 px) sits at x = 480 for frames 0-5, then is hidden (dormant after max_coast = 10
+    # unseen frames). B moves right 8 px a frame from x = 160, seen until frame 24 (x = 352),
+    # then coasts unseen. At frame 34 two boxes: x = 480, where B's motion brings it (352 + 8 *
+    # 10 = 432, still closing), and x = 320, behind B. One assignment matches both boxes (two
+    # pairs beat one) by giving 480 to the dormant A and pushing B back onto 320; the cascade
+    # lets B take 480 first and leaves 320 to start a track of its own.
+    t = MultiObjectTracker(TrackerParams(cascade=cascade))
+    ids = {}
+    for f in range(35):
+        bx = ([box(480, 240, 70, 70)] if f <= 5 else []) + \
+            ([box(160 + 8 * f, 240, 70, 70)] if f <= 24 else [])
+        if f == 34:
+            bx = [box(480, 240, 70, 70), box(320, 240, 70, 70)]
+        b = np.array(bx).reshape(-1, 4)
+        r = t.step(f, b, np.full(len(b), 0.9))
+        if f == 0:
+            ids = {"A": int(r.det_track[0]), "B": int(r.det_track[1])}
+        if f == 33:
+            st = dict(zip(t.track_ids.tolist(), t.status.tolist()))
+            assert st[ids["A"]] == TrackStatus.DORMANT and st[ids["B"]] == TrackStatus.COASTING
+    if cascade:
+        assert int(r.det_track[0]) == ids["B"]
+        assert int(r.det_track[1]) not in ids.values() and r.born.tolist() == [r.det_track[1]]
+    else:
+        assert r.det_track.tolist() == [ids["A"], ids["B"]]
