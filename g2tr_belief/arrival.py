@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import box_area, iou_matrix
-from .history import TrackView
+from .history import FrameBoxes, TrackView
 
 __all__ = ["ArrivalParams", "Arrival", "arrivals", "part_of"]
 
@@ -107,7 +107,8 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
         idx = np.repeat(np.array([i for i, _ in got], dtype=np.int64), [len(r) for r in rows])
         return np.concatenate(rows), idx
 
-    det_b, det_i = flat(frame_boxes)
+    det_b, det_i = frame_boxes.flat(d) if isinstance(frame_boxes, FrameBoxes) \
+        else flat(frame_boxes)
     hand_b, hand_i = flat(hands)
     out: dict[int, Arrival] = {}
     for tv in tracks:
@@ -136,16 +137,29 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
             present = ((best >= p.min_iou) | (cover >= p.part_cover)) & ~unknown
         # walk back from the end: the run of present frames continues through hands and through
         # absences shorter than the gap
-        start: int | None = None
-        for i in range(len(d) - 1, -1, -1):
-            if present[i]:
-                start = i
-            elif not unknown[i] and start is not None and int(d[start]) - int(d[i]) > gap:
-                break
+        start = _final_run_start(present, unknown, d, gap)
         if start is None:
             continue
         out[tv.id] = Arrival(track=tv.id, frame=int(d[start]), present=present)
     return out
+
+
+def _final_run_start(present: NDArray[np.bool_], unknown: NDArray[np.bool_],
+                     d: NDArray[np.int64], gap: int) -> int | None:
+    """Index of the first frame of the final run of ``present`` frames: the walk back from the
+    end stops at the latest frame that is neither present nor unknown and lies more than
+    ``gap`` frames before the next present one; ``None`` when none is present."""
+    pres = np.flatnonzero(present)
+    if not len(pres):
+        return None
+    absent = np.flatnonzero(~present & ~unknown)
+    nxt = np.searchsorted(pres, absent, side="right")  # the next present frame after each
+    has = nxt < len(pres)
+    absent, nxt = absent[has], pres[nxt[has]]
+    stop = np.flatnonzero(d[nxt] - d[absent] > gap)
+    if not len(stop):
+        return int(pres[0])
+    return int(nxt[stop[-1]])
 
 
 def part_of(tracks: Mapping[int, TrackView], arr: Mapping[int, Arrival], fps: float,
