@@ -146,6 +146,19 @@ class SeenBoxes:
         out[ok] = self._boxes[i[ok]]
         return out, ok
 
+    def seen_near(self, frame: int, window: int) -> NDArray[np.bool_]:
+        """:meth:`TrackView.seen_near` of every view: a seen frame within ``window`` of
+        ``frame``, shape (n,)."""
+        n = len(self.views)
+        a = max(int(frame) - int(window) - self._lo, 0)
+        b = min(int(frame) + int(window) - self._lo, self._span - 1)
+        if a > b:
+            return np.zeros(n, dtype=bool)
+        base = np.arange(n, dtype=np.int64) * self._span
+        lo = np.searchsorted(self._keys, base + a, side="left")
+        hi = np.searchsorted(self._keys, base + b, side="right")
+        return hi > lo
+
 
 class FrameBoxes(Mapping[int, NDArray[np.float64]]):
     """Frame -> (M, 4) px, the boxes measured at each stepped frame, kept as one array grown in

@@ -47,7 +47,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
-from .association import associate, class_logp, cosine_distance, label_nll, mahalanobis_sq
+from .association import (
+    associate,
+    class_logp,
+    cosine_distance,
+    label_nll,
+    logsumexp_rows,
+    mahalanobis_sq,
+)
 from .kalman import (
     cv_model,
     damp_velocity_inplace,
@@ -1131,7 +1138,8 @@ class MultiObjectTracker:
         """``log`` of the label posterior's normaliser: the vocabulary's terms plus one per
         class outside it (``class_alternatives + 1`` classes in all, at least)."""
         extra = self.params.class_alternatives + 1 - len(self._vocab)
-        return float(np.logaddexp(logsumexp(lp), math.log(extra))) if extra > 0 else float(logsumexp(lp))
+        z = logsumexp_rows(lp[None])[0, 0]  # scipy's logsumexp(lp), bit for bit
+        return float(np.logaddexp(z, math.log(extra))) if extra > 0 else float(z)
 
     def appearance(self, track_id: int) -> FloatArray | None:
         """Unit-norm running-mean appearance vector (K,) of a track, None if it has none."""
