@@ -141,3 +141,42 @@ def test_frame_boxes_read_as_the_dict_they_replace(rng: np.random.Generator) -> 
         for k in a:
             assert a[k].frame == b[k].frame
             np.testing.assert_array_equal(a[k].present, b[k].present)
+
+
+def test_moving_rows_apart_give_the_batch_numbers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Predicting and updating the moving rows alone (many still rows) changes no number."""
+    from g2tr_belief.tracking import tracker as trk
+
+    rng = np.random.default_rng(3)
+    start = rng.uniform(50, 500, (8, 2))
+    vel = rng.normal(0, 1.5, (8, 2))
+    frames = []
+    for f in range(600):  # object i leaves at 60 + 50 i (dormant then), the odd ones come back
+        on = [i for i in range(8) if f < 60 + 50 * i or (i % 2 and f > 450)]
+        c = start[on] + vel[on] * min(f, 40) + rng.normal(0, 0.5, (len(on), 2))
+        frames.append((np.concatenate([c - 15, c + 15], axis=1), rng.uniform(0.5, 1, len(on))))
+    states = []
+    for least in (10**9, 1):  # never apart, apart whenever a quarter of the rows are still
+        monkeypatch.setattr(trk, "_MIN_STILL_APART", least)
+        t = trk.MultiObjectTracker()
+        for f, (b, sc) in enumerate(frames):
+            t.step(f, b, sc, labels=["cup"] * len(b))
+            if f == 300 and len(t):
+                t.set_box(int(t.track_ids[0]), [10.0, 10.0, 40.0, 40.0])  # a frozen row
+        states.append(t.to_state())
+    assert int((np.asarray(states[1]["status"]) == int(trk.TrackStatus.DORMANT)).sum()) >= 2
+    for k, v in states[0].items():
+        np.testing.assert_array_equal(np.asarray(v), np.asarray(states[1][k]), err_msg=k)
+
+
+def test_history_index_merged_on_appends_equals_a_full_sort(rng: np.random.Generator) -> None:
+    log = HistoryLog(4)
+    for f in range(200):
+        ids = np.sort(rng.choice(30, int(rng.integers(0, 6)), replace=False)).astype(np.int64)
+        log.append(f, ids, np.zeros((len(ids), 4)), True)
+        if rng.random() < 0.2:  # the index brought up to date now and then
+            for k in rng.integers(0, 30, 3).tolist():
+                want = np.flatnonzero(log.track[: log.n] == k)
+                np.testing.assert_array_equal(log.rows_of(k), want)
+    log.rows_of(0)
+    np.testing.assert_array_equal(log._by_track, np.argsort(log.track[: log.n], kind="stable"))
