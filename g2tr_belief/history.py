@@ -113,7 +113,8 @@ class SeenBoxes:
     (n,) (rows without one are zero). The same rows of the same arrays, so the same numbers.
     """
 
-    __slots__ = ("views", "last_seen", "n_seen", "_keys", "_boxes", "_start", "_span", "_lo")
+    __slots__ = ("views", "last_seen", "n_seen", "last_boxes", "_keys", "_boxes", "_start",
+                 "_span", "_lo")
 
     def __init__(self, views: Sequence[TrackView]) -> None:
         self.views = list(views)
@@ -135,6 +136,10 @@ class SeenBoxes:
             self._keys = np.zeros(0, dtype=np.int64)
             self._boxes = np.zeros((0, 4))
         self._lo = min(lo, 0)
+        # each view's last seen box (zeros for a view never seen)
+        self.last_boxes = np.zeros((n, 4))
+        has = self.n_seen > 0
+        self.last_boxes[has] = self._boxes[self._start[1:][has] - 1]
 
     def boxes_at(self, frame: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         n = len(self.views)

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import box_area, box_centre, box_gap, box_size, overlap_fraction
+from .geometry import box_area, box_centre, box_gap, box_size, overlap_fractions
 from .history import SeenBoxes, TrackView
 from .verbs import VerbTable, default_table
 
@@ -254,17 +254,17 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
             continue
         if arrived is not None:
             if arrived > first_frame + margin:
-                partners, kind = _partners_appear(tv, by_id, fps, p, at=arrived)
+                partners, kind = _partners_appear(tv, seen, fps, p, at=arrived)
                 segs.append(Segment(track=tv.id, start=max(arrived - margin, 0), end=arrived,
                                     kind="appear", size=size, partners=partners,
                                     partner_kind=kind))
         elif tv.first_seen > first_frame + margin:
-            partners, kind = _partners_appear(tv, by_id, fps, p)
+            partners, kind = _partners_appear(tv, seen, fps, p)
             segs.append(Segment(track=tv.id, start=max(tv.first_seen - margin, 0),
                                 end=tv.first_seen, kind="appear", size=size, partners=partners,
                                 partner_kind=kind))
         if tv.last_seen < last_frame - margin:
-            partners, kind = _partners_vanish(tv, by_id, fps, p)
+            partners, kind = _partners_vanish(tv, seen, fps, p)
             segs.append(Segment(track=tv.id, start=tv.last_seen,
                                 end=min(tv.last_seen + margin, n_frames - 1), kind="vanish",
                                 size=size, partners=partners, partner_kind=kind))
@@ -344,27 +344,25 @@ def _partners_move(tv: TrackView, seen: SeenBoxes, far_frame: int,
     return _normalise({k: v for k, v in beside.items() if v > p.beside_min_weight}), "beside"
 
 
-def _partners_vanish(tv: TrackView, by_id: Mapping[int, TrackView],
+def _partners_vanish(tv: TrackView, seen: SeenBoxes,
                      fps: float, p: SegmentParams) -> tuple[dict[int, float], str]:
-    """Containers the track vanished into or under."""
+    """Containers the track vanished into or under (every track's boxes read at once)."""
     last = tv.box_at(tv.last_seen)
     assert last is not None  # tracks with seen frames only
     win = int(round(p.partner_window_s * fps))
+    best = np.zeros(len(seen.views))
+    for f in (tv.last_seen, tv.last_seen + win // 2, tv.last_seen + win):
+        ob, has = seen.boxes_at(f)
+        ok = has & seen.seen_near(f, win)
+        best = np.maximum(best, np.where(ok, overlap_fractions(last, ob), 0.0))
     w: dict[int, float] = {}
-    for k, other in by_id.items():
-        if k == tv.id:
-            continue
-        best = 0.0
-        for f in (tv.last_seen, tv.last_seen + win // 2, tv.last_seen + win):
-            ob = other.box_at(f)
-            if ob is not None and other.seen_near(f, win):
-                best = max(best, overlap_fraction(last, ob))
-        if best > p.into_overlap:
-            w[k] = best
+    for i, other in enumerate(seen.views):
+        if other.id != tv.id and best[i] > p.into_overlap:
+            w[other.id] = float(best[i])
     return _normalise(w), "into"
 
 
-def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
+def _partners_appear(tv: TrackView, seen: SeenBoxes,
                      fps: float, p: SegmentParams,
                      at: int | None = None) -> tuple[dict[int, float], str]:
     """A track that vanished where this one appeared (replaced it)."""
@@ -372,16 +370,19 @@ def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
     first = tv.box_at(t0) if at is None else tv.box_at(tv.last_seen)
     assert first is not None
     win = int(round(p.replaced_window_s * fps))
+    ob = seen.last_boxes
+    # box_gap(first, ob) of every track's last seen box, the same arithmetic
+    dx = np.maximum(np.maximum(first[0] - ob[:, 2], ob[:, 0] - first[2]), 0.0)
+    dy = np.maximum(np.maximum(first[1] - ob[:, 3], ob[:, 1] - first[3]), 0.0)
+    scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(first))), p.min_scale_px)
+    near = np.exp(-np.hypot(dx, dy) / scale)
+    last = seen.last_seen.tolist()
     w: dict[int, float] = {}
-    for k, other in by_id.items():
-        if k == tv.id or other.n_seen == 0:
+    for i, other in enumerate(seen.views):
+        if other.id == tv.id or seen.n_seen[i] == 0:
             continue
-        if t0 - win <= other.last_seen <= t0:
-            ob = other.box_at(other.last_seen)
-            assert ob is not None
-            g = box_gap(first, ob)
-            scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(first))), p.min_scale_px)
-            w[k] = float(np.exp(-g / scale))
+        if t0 - win <= last[i] <= t0:
+            w[other.id] = float(near[i])
     return _normalise({k: v for k, v in w.items() if v > p.replaced_min_weight}), "replaced"
 
 
