@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import box_area, box_iou, overlap_fraction, overlap_fractions
-from .history import SeenBoxes, TrackView
+from .history import TrackView
 from .interaction import CONTAINER_CLASSES
 
 __all__ = ["Holder", "HolderBelief", "ContainmentParams", "infer_holders", "containment_graph",
@@ -65,6 +65,7 @@ class ContainmentParams:
     p_run_lost: float = 0.02  # chance a tracker run loses an object that stays in view (its card)
     run_match_iou: float = 0.5  # a run's last box this close to a track's box there: its object
     occluder_named_overlap: float = 0.3  # prior overlap of a holder only an occluder answer names
+    occluder_named_touch: float = 0.05  # ... which must have covered this much of the last box
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,7 +170,6 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
     win = int(round(p.window_s * fps))
     hands = hand_boxes or {}
     out: dict[int, HolderBelief] = {}
-    seen = SeenBoxes(tracks)
     for tv in tracks:
         if tv.n_seen == 0:
             continue
@@ -190,27 +190,28 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             margin = min(last[0], last[1], w_img - last[2], h_img - last[3])
             if margin < p.border_margin_sizes * size:
                 logw[GONE] = math.log(p.p_gone_at_border)
-        # the most of `last` under each other track's box, over a few frames after it vanished
-        # (all tracks at once: the same overlap_fraction arithmetic, overlap_fractions)
-        best_all = np.zeros(len(tracks))
-        for f in range(t0, t0 + win + 1, max(1, win // 4)):
-            ob, has = seen.boxes_at(f)
-            ok = has & seen.seen_near(f, 2 * win)
-            best_all = np.maximum(best_all, np.where(ok, overlap_fractions(last, ob), 0.0))
-        for i, other in enumerate(tracks):
+        for other in tracks:
             if other.id == tv.id or other.n_seen == 0 or other.first_seen > t0 + win:
                 continue
-            best = float(best_all[i])
+            best = 0.0
+            for f in range(t0, t0 + win + 1, max(1, win // 4)):
+                ob = other.box_at(f)
+                if ob is not None and other.seen_near(f, 2 * win):
+                    best = max(best, overlap_fraction(last, ob))
             if best < p.min_overlap:
                 continue
             logw[other.id] = math.log(best * _container_weight(other, p)
                                       * p_real(other, p.real_scale))
-        # a holder only an occluder answer names ("what hid it?": the cup) joins the hypotheses
+        # a holder only an occluder answer names ("what hid it?": the cup) joins the hypotheses,
+        # if it ever came over the place the object was last seen: one that stayed away could
+        # not have hidden it there (the question is asked of objects merely missed too)
         for f, box in occluders:
             if t0 - win <= f <= end:
                 k = _occluder_track(tracks, tv.id, f, box, p.occluder_min_overlap)
                 if k is not None and k not in logw:
                     other = next(o for o in tracks if o.id == k)
+                    if _touched(other, last, t0 - win, end, win) < p.occluder_named_touch:
+                        continue
                     logw[k] = math.log(p.occluder_named_overlap * _container_weight(other, p)
                                        * p_real(other, p.real_scale))
         held_ids = [k for k in logw if isinstance(k, int)]
@@ -269,6 +270,17 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
                             key=lambda h: -h.p))
         out[tv.id] = HolderBelief(track=tv.id, hypotheses=hyps, since=t0, log_evidence=evidence)
     return out
+
+
+def _touched(other: TrackView, last: NDArray[np.float64], f0: int, f1: int, win: int) -> float:
+    """The largest share of ``last`` that ``other``'s box covered at a frame of ``[f0, f1]``
+    where ``other`` was seen nearby (stepped by a quarter of ``win``)."""
+    best = 0.0
+    for f in range(max(f0, 0), f1 + 1, max(1, win // 4)):
+        ob = other.box_at(f)
+        if ob is not None and other.seen_near(f, 2 * win):
+            best = max(best, overlap_fraction(last, ob))
+    return best
 
 
 def _container_weight(tv: TrackView, p: ContainmentParams) -> float:

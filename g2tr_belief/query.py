@@ -18,7 +18,7 @@ __all__ = ["Query", "Relation", "Reading", "VERBS", "ROLES", "ALL", "parse_instr
 #: Canonical event verbs: the contract's verbs plus those of the real clips.
 VERBS: tuple[str, ...] = (
     "move", "push", "pick_place", "drop", "wipe", "pour", "put_in", "take_out", "cover",
-    "uncover", "stack", "swap", "place", "rotate", "replace", "hold", "near",
+    "uncover", "stack", "swap", "place", "rotate", "replace", "hold", "near", "handle",
 )
 
 #: ``Query.count`` of a request for every object that fits ("all the cups I poured into").
@@ -198,6 +198,9 @@ _VERB_RULES: tuple[tuple[str, str, str], ...] = (
      "object"),
     (r"\b(placed|put down|set down|kept|put)\b", "place", "object"),
     (r"\b(holding|held|picked up|grabbed)\b", "hold", "object"),
+    # any manipulation ("the last thing I touched", "the first object I handled")
+    (r"\b(touched|touch|handled|handle|used|interacted with|manipulated|played with|"
+     r"fiddled with)\b", "handle", "object"),
 )
 
 #: "the can to the right of the banana", "the cup beside the bowl": a place beside another object.

@@ -156,3 +156,29 @@ def test_log_prior_is_the_sum_of_its_named_terms():
     # the ball ends 30 px from the cup: exp(-1.5); near for the cup itself: the ball has the
     # class floor 0.02 x exp(-1.5) < 0.03
     assert total[0] == pytest.approx(-1.5)
+
+
+def test_the_last_thing_i_touched_is_the_last_interaction_of_any_shape():
+    from g2tr_belief.query import parse_instruction
+
+    for text, ordinal in (("Give me the last thing I touched", -1),
+                          ("Bring me the object I handled last", -1),
+                          ("Hand me the first thing I used", 1)):
+        q = parse_instruction(text)
+        assert (q.verb, q.role, q.object_class, q.ordinal) == ("handle", "object", None, ordinal)
+    # a wipe (rubbed back and forth) then a carry: "handle" takes either shape at full weight
+    rubbed = Segment(track=0, start=20, end=29, kind="move", displacement=5.0, path=200.0,
+                     reversals=4, size=20.0)
+    segs = [rubbed, moved(1, 70, 79)]
+    assert list(verb_term(segs, "handle")) == [0.0, 0.0]
+    assert list(verb_term(segs, "move")) == [math.log(0.05), 0.0]  # a move is no rub
+    tracks = [still(0, 100), still(1, 300)]
+    q = parse_instruction("Give me the last thing I touched")
+    assert list(ordinal_term(segs, q, {0: 0.0, 1: 0.0}, FPS, P)) == [math.log(0.05), 0.0]
+    first = ask(parse_instruction("Hand me the first thing I used"), tracks, segs)
+    last = ask(q, tracks, segs)
+    # the picked interaction 1 x 0.98, the other 0.05 x 0.98, "none" 0.02 (0.49 of it per
+    # track, 0.02 of it for the unseen object)
+    z = 0.98 + 0.05 * 0.98 + 0.02
+    assert last.target_p[1] == pytest.approx((0.98 + 0.0098) / z, rel=1e-12)
+    assert first.target_p[0] == pytest.approx((0.98 + 0.0098) / z, rel=1e-12)

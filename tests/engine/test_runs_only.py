@@ -141,6 +141,30 @@ def test_an_occluder_answer_names_a_holder_the_geometry_missed(make_view) -> Non
         {k: v / z for k, v in w.items()}, rel=1e-9)
 
 
+def test_an_occluder_answer_naming_a_holder_that_never_came_near_says_nothing(make_view) -> None:
+    # "what hid it?" is asked of an object merely missed too, and the VLM then names some
+    # container; one that never covered any of the place the object was last seen (a box 200 px
+    # away, all along) could not have hidden it there, and does not become a hypothesis
+    frames = np.arange(0, 41)
+    sponge = make_view(1, frames, CUP, seen=frames <= 15, classes={"sponge": 1.0})
+    far_box = [300.0, 80.0, 340.0, 120.0]
+    box = make_view(2, frames, far_box, classes={"box": 1.0})
+    loss = [(15, 20, np.array(CUP))]
+    none = np.zeros(0, dtype=np.int64)
+    plain = infer_holders([sponge, box], none, FPS, end_frame=40, run_losses=loss)[1]
+    hb = infer_holders([sponge, box], none, FPS, end_frame=40, run_losses=loss,
+                       occluders=[(16, np.array(far_box))])[1]
+    assert {h.holder for h in hb.hypotheses} == {IN_PLACE, GONE}
+    assert hb.hypotheses == plain.hypotheses and hb.log_evidence == plain.log_evidence
+    # the same box over 8 % of it at one frame of the window (32 x 4 px of 40 x 40) is a
+    # hypothesis again
+    boxes = np.array([[92.0, 80.0, 132.0, 104.0] if f == 17 else far_box for f in frames])
+    near = make_view(2, frames, boxes, classes={"box": 1.0})
+    hb2 = infer_holders([sponge, near], none, FPS, end_frame=40, run_losses=loss,
+                        occluders=[(17, boxes[17])])[1]
+    assert 2 in {h.holder for h in hb2.hypotheses}
+
+
 def test_a_run_carrying_its_object_fast_is_one_object_a_teleport_is_two(make_view) -> None:
     f = np.array([0, 5, 10, 15])
     boxes = np.array([CUP, CUP, [220.0, 100.0, 260.0, 140.0], [220.0, 100.0, 260.0, 140.0]])
