@@ -42,20 +42,28 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .answer_set import AnswerSet, Member
 from .containment import GONE, HolderBelief, carrier_distribution
-from .geometry import box_gap, box_iou, overlap_fraction
+from .geometry import box_centre, box_gap, box_iou, box_size, overlap_fraction
 from .history import TrackView
 from .identity import IdentityParams, _word_p
-from .interaction import Segment, role_distribution, verb_likelihood
+from .interaction import (
+    Segment,
+    SegmentParams,
+    _partners_move,
+    _reversals,
+    role_distribution,
+    verb_likelihood,
+)
 from .likelihoods import EventTimeCard
 from .posterior import PosteriorParams, _contains_loglik, _words_match
 from .query import ALL, Query
-from .verbs import VerbTable
+from .verbs import VerbTable, default_table
 
 __all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "time_lr",
-           "visited"]
+           "visited", "trips", "stops", "lean"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,6 +79,12 @@ class PluralParams:
     beside_sizes: float = 0.4  # gap, in the mover's sizes, at which it stands beside another
     dwell_s: float = 1.0  # s: dwell beside an object that makes a stop there likely (1 - 1/e)
     on_top_share: float = 0.6  # share of a stacked object's end box lying on what it was put on
+    rest_s: float = 0.5  # s: stillness that makes a rest of the mover (a stop, or back home)
+    still_sizes: float = 0.25  # a rest's centres lie within this many mover sizes of their mean
+    home_sizes: float = 0.3  # a rest this close (mover sizes) to an earlier one: the same place
+    lean_min: float = 0.2  # box growth, over the mover's smaller side, that shows it tilted
+    lean_cos: float = 0.5  # cosine of the angle off the tilt within which a receiver lies
+    lean_miss: float = 0.05  # p(the stop's tilt points away | this object was poured into)
 
     def __post_init__(self) -> None:
         for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold"):
@@ -129,8 +143,11 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
                holders: Mapping[int, HolderBelief],
                time_answers: Sequence[tuple[float, EventTimeCard]], fps: float, n_frames: int,
                params: PluralParams | None = None, posterior: PosteriorParams | None = None,
-               table: VerbTable | None = None) -> dict[int, float]:
-    """``m_j`` for every track (module docstring): track id -> probability in [0, 1]."""
+               table: VerbTable | None = None, segments: SegmentParams | None = None
+               ) -> dict[int, float]:
+    """``m_j`` for every track (module docstring): track id -> probability in [0, 1]; each
+    move segment is read trip by trip (:func:`trips`, with the extraction's ``segments``
+    thresholds for a trip's partners)."""
     pp = params or PluralParams()
     post = posterior or PosteriorParams()
     ip = IdentityParams()
@@ -147,25 +164,30 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
     prior = pp.event_prior / (1.0 - pp.event_prior)
     # (track, chance that it took part in the asked role, span) for every segment
     chances: dict[int, list[tuple[float, int, int]]] = {tv.id: [] for tv in tracks}
-    for s in segs:
+    th = (table or default_table()).thresholds
+    for s, round_trip in (piece for s0 in segs for piece in trips(s0, by_id, fps, pp, segments)):
         s = _on_top(s, by_id, pp) if query.verb == "stack" else s
-        roles = _roles(s, query, by_id, fps, pp, table)
+        beside = _receivers(s, by_id, fps, pp) if query.role == "target" and \
+            s.partner_kind == "beside" and s.partners else None
+        roles = _roles(s, query, beside, table)
         shaped = s
-        if query.role == "target" and s.partner_kind == "beside" and \
-                sum(1 for k, v in roles.items() if k != s.track and v > 0.5) >= 2:
+        if round_trip:  # a return, however short its path (trips)
+            shaped = replace(shaped, path=max(s.path, 2.0 * th.returned_path_sizes * s.size),
+                             displacement=min(s.displacement, 0.5 * th.returned_disp_of_path *
+                                              max(s.path, 1.0)))
+        if beside is not None and sum(1 for k, v in roles.items() if k != s.track and v > 0.5) \
+                >= 2:
             # a mover that stopped beside two or more objects made that many trips there and
             # back (a bottle poured into two cups in one motion): its back and forth is not a rub
             shaped = replace(shaped, reversals=0)
         shape = prior * verb_likelihood(shaped, query.verb, table=table) / pp.other_shape
-        stops = visited(s, by_id, fps, pp) if query.role == "target" and \
-            s.partner_kind == "beside" else {}
         whole = time_lr(s, time_answers, fps, n_frames, post.pad_s)
         for j, r in roles.items():
             if j not in chances or r <= 0:
                 continue
             # a stop beside a receiver is its own pour: its time is the stop's, not the trip's
-            tl = time_lr(replace(s, start=stops[j][1], end=stops[j][2]), time_answers, fps,
-                         n_frames, post.pad_s) if j in stops else whole
+            tl = time_lr(replace(s, start=beside[j][1], end=beside[j][2]), time_answers, fps,
+                         n_frames, post.pad_s) if beside and j in beside else whole
             q = shape * tl / (1.0 + shape * tl) * r
             for ref in partners:
                 q *= _other_fit(s, j, query, ref, by_id, pp)
@@ -248,16 +270,25 @@ def _took_part(chances: Sequence[tuple[float, int, int]], gap: int) -> float:
     return 1.0 - miss * (1.0 - group_q)
 
 
-def _roles(seg: Segment, query: Query, by_id: Mapping[int, TrackView], fps: float,
-           pp: PluralParams, table: VerbTable | None) -> dict[int, float]:
+def _receivers(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
+               pp: PluralParams) -> dict[int, tuple[float, int, int]]:
+    """Receivers beside the path of ``seg``, each with its own chance and the frames it was
+    stood beside: the mover's stops (:func:`stops`), or, when it never stopped away,
+    everything it passed close by (:func:`visited`)."""
+    at_stops = stops(seg, by_id, fps, pp)
+    return visited(seg, by_id, fps, pp) if at_stops is None else at_stops
+
+
+def _roles(seg: Segment, query: Query, beside: Mapping[int, tuple[float, int, int]] | None,
+           table: VerbTable | None) -> dict[int, float]:
     """Which tracks play the asked role in ``seg``, each with its own chance (not a share: a
     bottle carried to two cups in one motion poured into both). For a receiver beside the path
-    (``partner_kind`` ``"beside"``, the target role) the chance is :func:`visited`'s; otherwise
-    the role distribution's (:func:`~g2tr_belief.interaction.role_distribution`)."""
+    (``beside``, the target role) the chance is :func:`_receivers`'s; otherwise the role
+    distribution's (:func:`~g2tr_belief.interaction.role_distribution`)."""
     roles = role_distribution(seg, query.verb, query.role, table=table)
-    if query.role != "target" or seg.partner_kind != "beside" or not seg.partners:
+    if beside is None:
         return roles
-    out = {k: v[0] for k, v in visited(seg, by_id, fps, pp).items()}
+    out = {k: v[0] for k, v in beside.items()}
     out[seg.track] = roles.get(seg.track, 0.0)
     return out
 
@@ -291,6 +322,165 @@ def visited(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
                 span[k] = (span.get(k, (f, f))[0], f)
     return {k: (1.0 - math.exp(-c / max(pp.dwell_s * fps, 1e-9)), *span[k])
             for k, c in n.items()}
+
+
+def _rests(tv: TrackView, start: int, end: int, size: float, fps: float,
+           pp: PluralParams) -> list[tuple[int, int, NDArray[np.float64]]]:
+    """The mover's rests between ``start`` and ``end``: maximal runs of its sightings whose
+    centres stay within ``still_sizes`` of their running mean for at least ``rest_s``, each as
+    (first frame, last frame, mean centre), in time order."""
+    t = np.asarray(tv.seen_frames)
+    m = (t >= start) & (t <= end)
+    t, c = t[m], box_centre(np.asarray(tv.seen_boxes)[m])
+    out: list[tuple[int, int, NDArray[np.float64]]] = []
+    r, need, i = pp.still_sizes * size, pp.rest_s * fps, 0
+    while i < len(t):
+        j, total = i + 1, c[i].copy()
+        while j < len(t) and np.hypot(*(c[j] - total / (j - i))) <= r:
+            total += c[j]
+            j += 1
+        if t[j - 1] - t[i] >= need:
+            out.append((int(t[i]), int(t[j - 1]), total / (j - i)))
+            i = j
+        else:
+            i += 1
+    return out
+
+
+def trips(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralParams,
+          segments: SegmentParams | None = None) -> list[tuple[Segment, bool]]:
+    """A move segment cut into its trips, each with whether it is a **round trip**: where the
+    mover comes to rest again at a place it rested at before, with a rest elsewhere in between
+    (a bottle carried to a cup, stopped there and brought back; then to the next cup), the way
+    there and back is one round trip, and what came before the earlier rest another piece. One
+    motion of the tracks holds several events when the rests between them are shorter than the
+    segments' merge gap; each piece gets its own shape, time and partners. A round trip is a
+    return whatever its path's length (its rests, not its length, tell it from a jitter).
+    ``[(seg, False)]`` when nothing is cut (a rub in place never rests away)."""
+    tv = by_id.get(seg.track)
+    if tv is None or seg.kind != "move":
+        return [(seg, False)]
+    size = max(seg.size, 1.0)
+    b0 = tv.box_at(seg.start)
+    if b0 is None:
+        return [(seg, False)]
+    tol = pp.home_sizes * size
+    cuts: list[tuple[int, int, bool]] = []
+    start = seg.start
+    anchors: list[tuple[int, NDArray[np.float64]]] = [(seg.start, box_centre(b0))]
+    for first, last, c in _rests(tv, seg.start, seg.end, size, fps, pp):
+        back = [i for i, (_, a) in enumerate(anchors[:-1]) if np.hypot(*(c - a)) <= tol]
+        if not back:
+            if np.hypot(*(c - anchors[-1][1])) <= tol:
+                anchors[-1] = (last, anchors[-1][1])  # the same rest, broken by a jitter
+            else:
+                anchors.append((last, c))
+            continue
+        i = back[-1]
+        if i > 0:
+            cuts.append((start, anchors[i][0], False))
+        cuts.append((anchors[i][0], first, True))
+        start, anchors = last, [(last, c)]
+    if not cuts:
+        return [(seg, False)]
+    cuts.append((start, seg.end, False))
+    sp = segments or SegmentParams()
+    out = []
+    for k, (a, e, round_trip) in enumerate(cuts):
+        fr = np.asarray(tv.seen_frames)
+        m = (fr >= a) & (fr <= e)
+        bs = np.asarray(tv.seen_boxes)[m]
+        if len(bs) < 2:
+            continue
+        cs = box_centre(bs)
+        path = float(np.linalg.norm(np.diff(cs, axis=0), axis=1).sum())
+        if path <= tol:
+            continue  # a rest to the segment's end, no motion
+        far = int(np.argmax(np.linalg.norm(cs - cs[0], axis=1)))
+        ar = np.log(np.maximum(box_size(bs)[:, 0], 1e-6) / np.maximum(box_size(bs)[:, 1], 1e-6))
+        last_piece = k == len(cuts) - 1
+        partners, kind = (seg.partners, seg.partner_kind) if last_piece else _partners_move(
+            tv, by_id, int(fr[m][far]), bs[far], bs[-1], e, fps, sp)
+        out.append((replace(seg, start=a, end=e, displacement=float(np.hypot(*(cs[-1] - cs[0]))),
+                            path=path, reversals=_reversals(cs, size, sp.reversal_sizes),
+                            aspect_change=float(abs(ar[-1] - ar[0])), partners=partners,
+                            partner_kind=kind), round_trip))
+    return out or [(seg, False)]
+
+
+def stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
+          pp: PluralParams) -> dict[int, tuple[float, int, int]] | None:
+    """Track id -> (chance that the mover of ``seg`` poured into it, the first and the last
+    frame of that stop), from the mover's rests away from where the segment began (its stops).
+
+    At a stop, an object within ``beside_sizes`` of the mover's size was stood beside for ``n``
+    frames: chance ``1 - exp(-n / (dwell_s fps))``. A source tilts towards what it pours into:
+    its box grows on that side (:func:`lean`); when the stop shows a tilt, an object off its
+    direction by more than ``acos(lean_cos)`` keeps the factor ``lean_miss``. ``None`` when the
+    mover never stopped away (then :func:`visited` reads the whole segment)."""
+    tv = by_id.get(seg.track)
+    b0 = tv.box_at(seg.start) if tv is not None else None
+    if tv is None or b0 is None:
+        return None
+    size = max(seg.size, 1.0)
+    home = box_centre(b0)
+    rests = [r for r in _rests(tv, seg.start, seg.end, size, fps, pp)
+             if np.hypot(*(r[2] - home)) > pp.home_sizes * size]
+    if not rests:
+        return None
+    rest_wh = np.median(box_size(np.asarray(tv.seen_boxes)), axis=0)
+    out: dict[int, tuple[float, int, int]] = {}
+    for first, last, _ in rests:
+        tilt = lean(tv, first, last, rest_wh, pp)
+        for k, other in by_id.items():
+            if k == seg.track:
+                continue
+            n, span = 0, None
+            for f in range(first, last + 1):
+                b, ob = tv.box_at(f), other.box_at(f)
+                if b is None or ob is None or box_gap(b, ob) > pp.beside_sizes * size:
+                    continue
+                n += 1
+                span = (span[0] if span else f, f)
+            if span is None:
+                continue
+            q = 1.0 - math.exp(-n / max(pp.dwell_s * fps, 1e-9))
+            if tilt is not None:
+                ob = other.box_at(span[0])
+                assert ob is not None
+                d = box_centre(ob) - tilt[0]
+                if float(d @ tilt[1]) < pp.lean_cos * float(np.hypot(*d)):
+                    q *= pp.lean_miss
+            if q > out.get(k, (0.0, 0, 0))[0]:
+                out[k] = (q, *span)
+    return out
+
+
+def lean(tv: TrackView, first: int, last: int, rest_wh: NDArray[np.float64],
+         pp: PluralParams) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """Where the mover tilted between ``first`` and ``last`` (a rest): ``(its centre at rest,
+    the unit direction of the tilt)``, or ``None`` when its box never grew by ``lean_min`` of
+    its smaller side over its resting size ``rest_wh`` (w, h px). The tilted box's far edge moves
+    out while the near one stays: the direction is the edge that moved most, against the rest's
+    sightings that grew by less than half as much."""
+    fr = np.asarray(tv.seen_frames)
+    m = (fr >= first) & (fr <= last)
+    bs = np.asarray(tv.seen_boxes)[m]
+    if len(bs) < 2:
+        return None
+    grow = (box_size(bs) - rest_wh).max(axis=1)
+    peak = int(np.argmax(grow))
+    if grow[peak] < pp.lean_min * float(min(rest_wh)):
+        return None
+    ref = bs[grow < grow[peak] / 2]
+    if len(ref) == 0:
+        return None
+    r = ref.mean(axis=0)
+    b = bs[peak]
+    moved = np.array([r[0] - b[0], r[1] - b[1], b[2] - r[2], b[3] - r[3]])
+    side = int(np.argmax(moved))
+    direction = np.array([(-1.0, 0.0), (0.0, -1.0), (1.0, 0.0), (0.0, 1.0)][side])
+    return box_centre(r), direction
 
 
 def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ...] | None],
