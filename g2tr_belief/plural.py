@@ -63,7 +63,7 @@ from .query import ALL, Query
 from .verbs import VerbTable, default_table
 
 __all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "time_lr",
-           "visited", "trips", "stops", "lean"]
+           "visited", "trips", "stops", "lean", "tilt_lr"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,9 +85,12 @@ class PluralParams:
     lean_min: float = 0.2  # box growth, over the mover's smaller side, that shows it tilted
     lean_cos: float = 0.5  # cosine of the angle off the tilt within which a receiver lies
     lean_miss: float = 0.05  # p(the stop's tilt points away | this object was poured into)
+    tilt_seen: float = 0.7  # p(a pour's stop shows the source's tilt), assumed
+    tilt_other: float = 0.05  # p(another action's stop shows a growth like a tilt), assumed
 
     def __post_init__(self) -> None:
-        for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold"):
+        for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold",
+                     "lean_miss", "tilt_seen", "tilt_other"):
             v = getattr(self, name)
             if not 0.0 < v < 1.0:
                 raise ValueError(f"PluralParams.{name}: {v} is not in (0, 1)")
@@ -167,8 +170,14 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
     th = (table or default_table()).thresholds
     for s, round_trip in (piece for s0 in segs for piece in trips(s0, by_id, fps, pp, segments)):
         s = _on_top(s, by_id, pp) if query.verb == "stack" else s
-        beside = _receivers(s, by_id, fps, pp) if query.role == "target" and \
+        tilting = query.verb in _TILTING
+        beside = _receivers(s, by_id, fps, pp, tilting) if query.role == "target" and \
             s.partner_kind == "beside" and s.partners else None
+        # the mover's own tilt at its stops, for the asked mover ("the cups I poured from")
+        own = 1.0
+        if tilting and beside is None and s.kind == "move":
+            tilts = [t is not None for _, _, t in _stops(s, by_id, fps, pp)]
+            own = tilt_lr(any(tilts), pp) if tilts else 1.0
         roles = _roles(s, query, beside, table)
         shaped = s
         if round_trip:  # a return, however short its path (trips)
@@ -187,7 +196,8 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
                 continue
             # a stop beside a receiver is its own pour: its time is the stop's, not the trip's
             tl = time_lr(replace(s, start=beside[j][1], end=beside[j][2]), time_answers, fps,
-                         n_frames, post.pad_s) if beside and j in beside else whole
+                         n_frames, post.pad_s) * beside[j][3] if beside and j in beside \
+                else whole * own
             q = shape * tl / (1.0 + shape * tl) * r
             for ref in partners:
                 q *= _other_fit(s, j, query, ref, by_id, pp)
@@ -198,6 +208,10 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
     return {k: fit[k] * _took_part(chances[k], int(round(post.same_track_event_s * fps)))
             for k in fit}
 
+
+#: Verbs whose act tilts the mover towards the target at a stop (a source pours towards what
+#: it fills): the stop's tilt is evidence of the event and of its receiver (:func:`stops`).
+_TILTING = frozenset({"pour"})
 
 #: Verbs whose event leaves one object inside or under another, and the role the held one plays.
 _HOLDING = {"put_in": "object", "cover": "target"}
@@ -270,16 +284,19 @@ def _took_part(chances: Sequence[tuple[float, int, int]], gap: int) -> float:
     return 1.0 - miss * (1.0 - group_q)
 
 
-def _receivers(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
-               pp: PluralParams) -> dict[int, tuple[float, int, int]]:
-    """Receivers beside the path of ``seg``, each with its own chance and the frames it was
-    stood beside: the mover's stops (:func:`stops`), or, when it never stopped away,
-    everything it passed close by (:func:`visited`)."""
-    at_stops = stops(seg, by_id, fps, pp)
-    return visited(seg, by_id, fps, pp) if at_stops is None else at_stops
+def _receivers(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralParams,
+               tilting: bool) -> dict[int, tuple[float, int, int, float]]:
+    """Receivers beside the path of ``seg``, each with its own chance, the frames it was stood
+    beside and a likelihood ratio for the event's odds: the mover's stops (:func:`stops`), or,
+    when it never stopped away, everything it passed close by (:func:`visited`, ratio 1)."""
+    at_stops = stops(seg, by_id, fps, pp, tilting)
+    if at_stops is not None:
+        return at_stops
+    return {k: (*v, 1.0) for k, v in visited(seg, by_id, fps, pp).items()}
 
 
-def _roles(seg: Segment, query: Query, beside: Mapping[int, tuple[float, int, int]] | None,
+def _roles(seg: Segment, query: Query,
+           beside: Mapping[int, tuple[float, int, int, float]] | None,
            table: VerbTable | None) -> dict[int, float]:
     """Which tracks play the asked role in ``seg``, each with its own chance (not a share: a
     bottle carried to two cups in one motion poured into both). For a receiver beside the path
@@ -408,30 +425,52 @@ def trips(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralPa
     return out or [(seg, False)]
 
 
-def stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
-          pp: PluralParams) -> dict[int, tuple[float, int, int]] | None:
-    """Track id -> (chance that the mover of ``seg`` poured into it, the first and the last
-    frame of that stop), from the mover's rests away from where the segment began (its stops).
-
-    At a stop, an object within ``beside_sizes`` of the mover's size was stood beside for ``n``
-    frames: chance ``1 - exp(-n / (dwell_s fps))``. A source tilts towards what it pours into:
-    its box grows on that side (:func:`lean`); when the stop shows a tilt, an object off its
-    direction by more than ``acos(lean_cos)`` keeps the factor ``lean_miss``. ``None`` when the
-    mover never stopped away (then :func:`visited` reads the whole segment)."""
+def _stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralParams
+           ) -> list[tuple[int, int, tuple[NDArray[np.float64], NDArray[np.float64]] | None]]:
+    """The mover's rests away from where ``seg`` began, each as (first frame, last frame, its
+    tilt there (:func:`lean`) or ``None``)."""
     tv = by_id.get(seg.track)
     b0 = tv.box_at(seg.start) if tv is not None else None
     if tv is None or b0 is None:
-        return None
+        return []
     size = max(seg.size, 1.0)
     home = box_centre(b0)
-    rests = [r for r in _rests(tv, seg.start, seg.end, size, fps, pp)
-             if np.hypot(*(r[2] - home)) > pp.home_sizes * size]
-    if not rests:
-        return None
     rest_wh = np.median(box_size(np.asarray(tv.seen_boxes)), axis=0)
-    out: dict[int, tuple[float, int, int]] = {}
-    for first, last, _ in rests:
-        tilt = lean(tv, first, last, rest_wh, pp)
+    return [(first, last, lean(tv, first, last, rest_wh, pp))
+            for first, last, c in _rests(tv, seg.start, seg.end, size, fps, pp)
+            if np.hypot(*(c - home)) > pp.home_sizes * size]
+
+
+def tilt_lr(tilted: bool, pp: PluralParams) -> float:
+    """The likelihood ratio of a stop's tilt, seen or not, for a pour against another action:
+    ``tilt_seen / tilt_other``, or ``(1 - tilt_seen) / (1 - tilt_other)``."""
+    return pp.tilt_seen / pp.tilt_other if tilted else (1.0 - pp.tilt_seen) / \
+        (1.0 - pp.tilt_other)
+
+
+def stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralParams,
+          tilting: bool = True) -> dict[int, tuple[float, int, int, float]] | None:
+    """Track id -> (chance that it was the receiver of the mover's stop, the first and the last
+    frame it was stood beside, the likelihood ratio the stop's tilt adds to the odds that the
+    stop was the asked event), from the mover's rests away from where the segment began (its
+    stops); ``None`` when the mover never stopped away (then :func:`visited` reads the whole
+    segment).
+
+    At a stop, an object within ``beside_sizes`` of the mover's size was stood beside for ``n``
+    frames: chance ``1 - exp(-n / (dwell_s fps))``. With ``tilting`` (a verb whose act tilts the
+    mover towards the receiver: a source pours towards what it fills, its box growing on that
+    side, :func:`lean`): an object within ``acos(lean_cos)`` of the tilt's direction is the
+    receiver (chance 1) and the stop's odds take ``tilt_seen / tilt_other``; one off the tilt
+    keeps the factor ``lean_miss``; at a stop with no tilt the odds take
+    ``(1 - tilt_seen) / (1 - tilt_other)`` (:func:`tilt_lr`). The best stop of each object
+    counts."""
+    found = _stops(seg, by_id, fps, pp)
+    tv = by_id.get(seg.track)
+    if not found or tv is None:
+        return None
+    size = max(seg.size, 1.0)
+    out: dict[int, tuple[float, int, int, float]] = {}
+    for first, last, tilt in found:
         for k, other in by_id.items():
             if k == seg.track:
                 continue
@@ -444,15 +483,20 @@ def stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
                 span = (span[0] if span else f, f)
             if span is None:
                 continue
-            q = 1.0 - math.exp(-n / max(pp.dwell_s * fps, 1e-9))
-            if tilt is not None:
+            q, lr = 1.0 - math.exp(-n / max(pp.dwell_s * fps, 1e-9)), 1.0
+            if tilting and tilt is None:
+                lr = tilt_lr(False, pp)
+            elif tilting and tilt is not None:
                 ob = other.box_at(span[0])
                 assert ob is not None
                 d = box_centre(ob) - tilt[0]
-                if float(d @ tilt[1]) < pp.lean_cos * float(np.hypot(*d)):
+                if float(d @ tilt[1]) >= pp.lean_cos * float(np.hypot(*d)):
+                    q, lr = 1.0, tilt_lr(True, pp)
+                else:
                     q *= pp.lean_miss
-            if q > out.get(k, (0.0, 0, 0))[0]:
-                out[k] = (q, *span)
+            best = out.get(k)
+            if best is None or q * lr / (1.0 + lr) > best[0] * best[3] / (1.0 + best[3]):
+                out[k] = (q, *span, lr)
     return out
 
 
