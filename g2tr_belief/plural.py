@@ -83,10 +83,12 @@ class PluralParams:
     still_sizes: float = 0.25  # a rest's centres lie within this many mover sizes of their mean
     home_sizes: float = 0.3  # a rest this close (mover sizes) to an earlier one: the same place
     lean_min: float = 0.2  # box growth, over the mover's smaller side, that shows it tilted
+    lean_one_sided: float = 0.4  # a tilt's near edge moves less than this share of its far one
     lean_cos: float = 0.5  # cosine of the angle off the tilt within which a receiver lies
     lean_miss: float = 0.05  # p(the stop's tilt points away | this object was poured into)
     tilt_seen: float = 0.7  # p(a pour's stop shows the source's tilt), assumed
     tilt_other: float = 0.05  # p(another action's stop shows a growth like a tilt), assumed
+    same_place_iou: float = 0.7  # an appearance where the track was seen before: not an arrival
 
     def __post_init__(self) -> None:
         for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold",
@@ -168,7 +170,9 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
     # (track, chance that it took part in the asked role, span) for every segment
     chances: dict[int, list[tuple[float, int, int]]] = {tv.id: [] for tv in tracks}
     th = (table or default_table()).thresholds
-    for s, round_trip in (piece for s0 in segs for piece in trips(s0, by_id, fps, pp, segments)):
+    pieces = (piece for s0 in segs if not _back_in_place(s0, by_id, pp)
+              for piece in trips(s0, by_id, fps, pp, segments))
+    for s, round_trip in pieces:
         s = _on_top(s, by_id, pp) if query.verb == "stack" else s
         tilting = query.verb in _TILTING
         beside = _receivers(s, by_id, fps, pp, tilting) if query.role == "target" and \
@@ -250,6 +254,17 @@ def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int,
                 holding[k] = (1.0 - (1.0 - q0) * (1.0 - h.p * pf(j)), min(at, hb.since))
     res = out if query.role == held_role else holding
     return {k: (min(q, 1.0), at) for k, (q, at) in res.items()}
+
+
+def _back_in_place(seg: Segment, by_id: Mapping[int, TrackView], pp: PluralParams) -> bool:
+    """An ``appear`` segment of a track that was seen, before it, where it appears (IoU at least
+    ``same_place_iou`` with its last sighting before the appearance's window): a hand hid it
+    and it was seen again, nothing brought it there."""
+    tv = by_id.get(seg.track)
+    if seg.kind != "appear" or tv is None:
+        return False
+    before, at = tv.box_at(seg.start - 1), tv.box_at(seg.end)
+    return before is not None and at is not None and box_iou(before, at) >= pp.same_place_iou
 
 
 def _on_top(seg: Segment, by_id: Mapping[int, TrackView], pp: PluralParams) -> Segment:
@@ -505,8 +520,10 @@ def lean(tv: TrackView, first: int, last: int, rest_wh: NDArray[np.float64],
     """Where the mover tilted between ``first`` and ``last`` (a rest): ``(its centre at rest,
     the unit direction of the tilt)``, or ``None`` when its box never grew by ``lean_min`` of
     its smaller side over its resting size ``rest_wh`` (w, h px). The tilted box's far edge moves
-    out while the near one stays: the direction is the edge that moved most, against the rest's
-    sightings that grew by less than half as much."""
+    out while the near one stays and the box shrinks back within the rest (sightings that grew
+    by less than half the most before and after it): the direction is the edge that moved
+    most, against those sightings, and the opposite edge moved by at most
+    ``lean_one_sided`` of that (an object lifted or falling grows on both sides)."""
     fr = np.asarray(tv.seen_frames)
     m = (fr >= first) & (fr <= last)
     bs = np.asarray(tv.seen_boxes)[m]
@@ -516,13 +533,16 @@ def lean(tv: TrackView, first: int, last: int, rest_wh: NDArray[np.float64],
     peak = int(np.argmax(grow))
     if grow[peak] < pp.lean_min * float(min(rest_wh)):
         return None
-    ref = bs[grow < grow[peak] / 2]
-    if len(ref) == 0:
-        return None
+    low = grow < grow[peak] / 2
+    if not (low[:peak].any() and low[peak:].any()):
+        return None  # not grown and back within the rest: the tail of a lift or a fall
+    ref = bs[low]
     r = ref.mean(axis=0)
     b = bs[peak]
     moved = np.array([r[0] - b[0], r[1] - b[1], b[2] - r[2], b[3] - r[3]])
     side = int(np.argmax(moved))
+    if abs(moved[(side + 2) % 4]) > pp.lean_one_sided * moved[side]:
+        return None  # both sides moved out: a lift or a fall (drawn larger), not a tilt
     direction = np.array([(-1.0, 0.0), (0.0, -1.0), (1.0, 0.0), (0.0, 1.0)][side])
     return box_centre(r), direction
 
