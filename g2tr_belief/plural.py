@@ -519,30 +519,32 @@ def lean(tv: TrackView, first: int, last: int, rest_wh: NDArray[np.float64],
          pp: PluralParams) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
     """Where the mover tilted between ``first`` and ``last`` (a rest): ``(its centre at rest,
     the unit direction of the tilt)``, or ``None`` when its box never grew by ``lean_min`` of
-    its smaller side over its resting size ``rest_wh`` (w, h px). The tilted box's far edge moves
-    out while the near one stays and the box shrinks back within the rest (sightings that grew
-    by less than half the most before and after it): the direction is the edge that moved
-    most, against those sightings, and the opposite edge moved by at most
-    ``lean_one_sided`` of that (an object lifted or falling grows on both sides)."""
+    its smaller side over its resting size ``rest_wh`` (w, h px). A tilt grows the box along one
+    axis (the other by at most ``lean_one_sided`` of that: an object lifted or falling is drawn
+    larger both ways), its far edge moving out while the near one stays: the direction is the
+    edge that moved most against the rest's sightings that grew by less than half as much, the
+    opposite edge having moved by at most ``lean_one_sided`` of that."""
     fr = np.asarray(tv.seen_frames)
     m = (fr >= first) & (fr <= last)
     bs = np.asarray(tv.seen_boxes)[m]
     if len(bs) < 2:
         return None
-    grow = (box_size(bs) - rest_wh).max(axis=1)
+    wh = box_size(bs) - rest_wh
+    grow = wh.max(axis=1)
     peak = int(np.argmax(grow))
-    if grow[peak] < pp.lean_min * float(min(rest_wh)):
-        return None
+    if grow[peak] < pp.lean_min * float(min(rest_wh)) or \
+            wh[peak].min() > pp.lean_one_sided * grow[peak]:
+        return None  # no growth, or grown both ways: a lift or a fall (drawn larger)
     low = grow < grow[peak] / 2
-    if not (low[:peak].any() and low[peak:].any()):
-        return None  # not grown and back within the rest: the tail of a lift or a fall
+    if not low.any():
+        return None
     ref = bs[low]
     r = ref.mean(axis=0)
     b = bs[peak]
     moved = np.array([r[0] - b[0], r[1] - b[1], b[2] - r[2], b[3] - r[3]])
     side = int(np.argmax(moved))
     if abs(moved[(side + 2) % 4]) > pp.lean_one_sided * moved[side]:
-        return None  # both sides moved out: a lift or a fall (drawn larger), not a tilt
+        return None  # both sides moved out: not a tilt
     direction = np.array([(-1.0, 0.0), (0.0, -1.0), (1.0, 0.0), (0.0, 1.0)][side])
     return box_centre(r), direction
 
