@@ -1,0 +1,190 @@
+"""Plural pours read trip by trip: a bottle carried to one cup, tilted towards it, brought
+back, then to the next cup, in one motion of the tracks (g2tr_belief/plural.py: trips, stops,
+lean, the tilt's likelihood ratio, an appearance in place)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from g2tr_belief import Belief
+from g2tr_belief.interaction import Segment, verb_likelihood
+from g2tr_belief.observations import Detections, ObservationLog, VideoInfo
+from g2tr_belief.plural import PluralParams, _back_in_place, lean, stops, tilt_lr, trips
+
+N, FPS = 130, 10
+HOME = (320.0, 400.0)
+STOP_A, STOP_B = (300.0, 200.0), (340.0, 200.0)  # beside cup A's right side, cup B's left side
+TILT_PX = 14.0
+
+
+def _ease(a, b, f, f0, f1):
+    u = min(max((f - f0) / (f1 - f0), 0.0), 1.0)
+    s = u * u * (3 - 2 * u)
+    return (a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s)
+
+
+def _bottle(f, tilt=True):
+    """The bottle's box (100 x 40) at frame f: two trips home -> stop -> home; at each stop it
+    tilts towards the cup (its far edge out by up to TILT_PX, the near one still)."""
+    legs = [(10, 25, HOME, STOP_A), (36, 51, STOP_A, HOME), (58, 73, HOME, STOP_B),
+            (84, 99, STOP_B, HOME)]
+    c = HOME
+    for f0, f1, a, b in legs:
+        if f >= f0:
+            c = _ease(a, b, f, f0, f1)
+    box = [c[0] - 50, c[1] - 20, c[0] + 50, c[1] + 20]
+    if tilt and 26 <= f <= 35:
+        box[0] -= TILT_PX * math.sin(math.pi * (f - 26) / 9)  # towards cup A (left)
+    if tilt and 74 <= f <= 83:
+        box[2] += TILT_PX * math.sin(math.pi * (f - 74) / 9)  # towards cup B (right)
+    return box
+
+
+def _sq(cx, cy, s=60.0):
+    return [cx - s / 2, cy - s / 2, cx + s / 2, cy + s / 2]
+
+
+def pour_log(tilt=True):
+    """Cups A (left of the stops), B (right), D (just below both stops: a bystander)."""
+    recs = []
+    for f in range(N):
+        boxes = np.array([_bottle(f, tilt), _sq(200, 200), _sq(440, 200), _sq(300, 265)])
+        recs.append(Detections(source="detector", frame=f, boxes=boxes, scores=np.full(4, 0.9),
+                               labels=("bottle", "cup", "cup", "cup")))
+    return ObservationLog(video=VideoInfo(source="video", fps=FPS, size=(640, 480), n_frames=N),
+                          records=tuple(recs))
+
+
+def _ids(b):
+    """Track ids of the bottle and cups A, B, D (by their first box)."""
+    out = {}
+    for tv in b.track_views():
+        x0, y0, x1, y1 = (float(v) for v in np.asarray(tv.seen_boxes)[0])
+        name = "bottle" if x1 - x0 > 90 else {200: "A", 440: "B", 300: "D"}[round((x0 + x1) / 2)]
+        out[name] = tv.id
+    return out
+
+
+@pytest.fixture(scope="module")
+def tilted():
+    b = Belief.from_log(pour_log())
+    b.advance()
+    return b, b.track_views()
+
+
+def _bottle_segment(b, tracks, name="bottle"):
+    ids = _ids(b)
+    segs = [s for s in b.segments(tracks) if s.track == ids[name] and s.kind == "move"]
+    assert len(segs) == 1  # the two trips are one motion of the tracks
+    return segs[0], ids
+
+
+def test_two_trips_in_one_segment_are_cut_into_two_round_trips(tilted):
+    b, tracks = tilted
+    seg, _ = _bottle_segment(b, tracks)
+    by_id = {tv.id: tv for tv in tracks}
+    pieces = trips(seg, by_id, FPS, PluralParams())
+    assert [rt for _, rt in pieces] == [True, True]
+    (first, _), (second, _) = pieces
+    # each trip holds its own stop and none of the other's: the stops are frames 26-35, 74-83
+    assert first.start < 26 and 35 < first.end < 58 and first.end <= second.start
+    assert second.start < 74 and 83 < second.end
+    for piece, _ in pieces:  # there and back: a return, one reversal, not a rub
+        assert piece.displacement < 0.5 * piece.path and piece.reversals == 1
+
+
+def test_lean_points_at_the_cup_and_not_for_a_growth_both_ways(tilted):
+    b, tracks = tilted
+    seg, ids = _bottle_segment(b, tracks)
+    tv = {t.id: t for t in tracks}[ids["bottle"]]
+    pp = PluralParams()
+    wh = np.median(np.asarray(tv.seen_boxes)[:, 2:] - np.asarray(tv.seen_boxes)[:, :2], axis=0)
+    np.testing.assert_allclose(wh, [100.0, 40.0], atol=1e-6)
+    a = lean(tv, 26, 35, wh, pp)
+    bb = lean(tv, 74, 83, wh, pp)
+    assert a is not None and bb is not None
+    assert a[1].tolist() == [-1.0, 0.0] and bb[1].tolist() == [1.0, 0.0]
+    assert lean(tv, 0, 9, wh, pp) is None  # at rest at home: no growth
+    # a box drawn larger both ways (a lift or a fall) is no tilt
+    from g2tr_belief.history import TrackView
+
+    frames = np.arange(20)
+    grow = 10.0 * np.sin(np.pi * frames / 19)[:, None]
+    boxes = np.array([[100.0, 100.0, 200.0, 140.0]] * 20) + np.hstack([-grow, -grow, grow, grow])
+    lifted = TrackView(id=9, frames=frames, boxes=boxes, seen=np.ones(20, bool))
+    assert lean(lifted, 0, 19, np.array([100.0, 40.0]), pp) is None
+
+
+def test_the_tilted_cup_is_the_receiver_the_bystander_keeps_lean_miss(tilted):
+    b, tracks = tilted
+    seg, ids = _bottle_segment(b, tracks)
+    by_id = {tv.id: tv for tv in tracks}
+    pp = PluralParams()
+    (first, _), (second, _) = trips(seg, by_id, FPS, pp)
+    sa, sb = stops(first, by_id, FPS, pp), stops(second, by_id, FPS, pp)
+    assert sa is not None and sb is not None
+    assert set(sa) == {ids["A"], ids["D"]} and set(sb) == {ids["B"], ids["D"]}
+    assert sa[ids["A"]][0] == 1.0 and sa[ids["A"]][3] == pytest.approx(0.7 / 0.05, rel=1e-12)
+    assert sb[ids["B"]][0] == 1.0 and sb[ids["B"]][3] == pytest.approx(14.0, rel=1e-12)
+    q, f0, f1, lr = sa[ids["D"]]
+    n = f1 - f0 + 1  # beside D at every frame of the stop
+    assert lr == 1.0 and q == pytest.approx(0.05 * (1 - math.exp(-n / 10)), rel=1e-12)
+    assert tilt_lr(True, pp) == pytest.approx(14.0, rel=1e-12)
+    assert tilt_lr(False, pp) == pytest.approx(0.3 / 0.95, rel=1e-12)
+
+
+def test_membership_of_the_cups_poured_into(tilted):
+    b, tracks = tilted
+    seg, ids = _bottle_segment(b, tracks)
+    by_id = {tv.id: tv for tv in tracks}
+    pp = PluralParams()
+    s = b.posterior("Give me all the cups I poured into").answer_set
+    assert s is not None
+    m = s.membership
+    # the whole motion reads as a rub (three reversals); each trip as a return
+    assert verb_likelihood(seg, "pour") == 0.15
+    (first, _), (second, _) = trips(seg, by_id, FPS, pp)
+    assert verb_likelihood(first, "pour") == verb_likelihood(second, "pour") == 1.0
+    # odds of each trip's pour: prior 1 * shape 1 / other_shape 0.5 * tilt 14 (no time answers)
+    odds = 1.0 * 1.0 / pp.other_shape * 14.0
+    assert m[ids["A"]] == pytest.approx(odds / (1 + odds), rel=1e-12)
+    assert m[ids["B"]] == pytest.approx(odds / (1 + odds), rel=1e-12)
+    # D: beside both stops, off both tilts: two events (far apart), each 2/3 * its chance
+    qd = [stops(p, by_id, FPS, pp)[ids["D"]][0] * (2.0 / 3.0) for p in (first, second)]
+    assert m[ids["D"]] == pytest.approx(1 - (1 - qd[0]) * (1 - qd[1]), rel=1e-12)
+    assert m[ids["D"]] < 0.1
+    assert sorted(int(x.id[1:]) for x in s.members) == sorted([ids["A"], ids["B"]])
+
+
+def test_without_a_tilt_every_cup_beside_a_stop_is_a_candidate():
+    b = Belief.from_log(pour_log(tilt=False))
+    b.advance()
+    tracks = b.track_views()
+    seg, ids = _bottle_segment(b, tracks)
+    by_id = {tv.id: tv for tv in tracks}
+    pp = PluralParams()
+    (first, _), _ = trips(seg, by_id, FPS, pp)
+    sa = stops(first, by_id, FPS, pp)
+    assert sa is not None
+    for k in (ids["A"], ids["D"]):
+        q, f0, f1, lr = sa[k]
+        assert lr == pytest.approx(0.3 / 0.95, rel=1e-12)
+        assert q == pytest.approx(1 - math.exp(-(f1 - f0 + 1) / 10), rel=1e-12)
+
+
+def test_an_appearance_where_the_track_was_seen_before_is_no_arrival():
+    from g2tr_belief.history import TrackView
+
+    frames = np.arange(40)
+    seen = np.ones(40, bool)
+    seen[15:25] = False  # a hand over it
+    boxes = np.tile([100.0, 100.0, 140.0, 140.0], (40, 1))
+    tv = TrackView(id=3, frames=frames, boxes=boxes, seen=seen)
+    seg = Segment(track=3, start=19, end=25, kind="appear")
+    pp = PluralParams()
+    assert _back_in_place(seg, {3: tv}, pp)
+    moved = boxes.copy()
+    moved[25:] += 80.0  # seen again elsewhere: it was brought there
+    tv2 = TrackView(id=3, frames=frames, boxes=moved, seen=seen)
+    assert not _back_in_place(seg, {3: tv2}, pp)
