@@ -23,6 +23,17 @@ minus its card's outlier rate), so an event that no answer points at loses a fac
 span over the uniform density of an answer about any other moment. ``partner_fit`` is how well the
 event's other participant fits a ``partner`` relation ("in *the box*").
 
+The segments ``s`` are read **trip by trip** (:func:`trips`): one motion of the tracks that
+rests again where it rested before, with a rest elsewhere between (a bottle taken to a cup,
+stopped there, brought back, then to the next cup) is cut into its round trips, each its own
+event with its own shape (a return, however short) and time. A receiver beside the path is
+read at the mover's **stops** (:func:`stops`): the objects within reach there, and, for a verb
+that tilts the mover towards its target (pour), the stop's tilt (:func:`lean`: the source's
+box grows on the side it pours towards): the object it points at is the receiver and the
+stop's odds take ``tilt_lr`` (``tilt_seen / tilt_other``; ``(1 - tilt_seen) / (1 -
+tilt_other)`` at a stop with no tilt), an object off the tilt keeps ``lean_miss``. An
+appearance of a track where it was seen before (a hand hid it) is no event.
+
 The answer set is the most probable set under independent membership: for ``count == "all"``
 every track with ``m_j > 0.5`` (the single most probable one when none is: the request presumes
 one), with ``p(set) = prod_{j in S} m_j prod_{j not in S} (1 - m_j)`` (divided by
