@@ -396,12 +396,18 @@ def _prep_phrase(tok: Any) -> tuple[str | None, Any | None, set[str]]:
     return group, obj, extras
 
 
+def _not_plural(word: str, lemma: str) -> bool:
+    """A word the tagger calls plural that is one thing ("thermos", "cactus", "canvas"): it ends
+    like one and its lemma is no catalogue class ("bananas" is the plural of a class)."""
+    return word.endswith(("ss", "us", "is", "os", "as")) and lemma != word and \
+        not word.endswith("sses") and lemma not in CLASSES
+
+
 def _lemma(tok: Any | None) -> str | None:
     if tok is None:
         return None
     w = tok.lemma_.lower()
-    if tok.tag_ == "NNS" and tok.lower_.endswith(("ss", "us", "is", "os", "as")) and \
-            w != tok.lower_ and not tok.lower_.endswith("sses"):
+    if tok.tag_ == "NNS" and _not_plural(tok.lower_, w):
         w = tok.lower_  # "thermos", "cactus", "canvas": not plurals
     return None if w in _GENERIC or tok.pos_ == "PRON" else w
 
@@ -835,10 +841,13 @@ def _count(head: Any | None, q_rules: Query) -> int | str | None:
             return 2
         if c.dep_ in ("det", "predet") and w in ("all", "every", "each"):
             quant = ALL
+    if isinstance(q_rules.count, int):
+        return q_rules.count  # a number or "both" in the head phrase the parse attached elsewhere
+        # ("show me both of the cloths": "both" hangs on "me")
     if quant is not None:
         return quant
-    if head.tag_ in ("NNS", "NNPS") and head.lemma_.lower() != low and not (
-            low.endswith(("ss", "us", "is", "os", "as")) and not low.endswith("sses")):
+    if head.tag_ in ("NNS", "NNPS") and head.lemma_.lower() != low and \
+            not _not_plural(low, head.lemma_.lower()):
         return ALL  # "thermos", "cactus", "canvas" are not plurals (as in _lemma)
     return q_rules.count
 

@@ -16,6 +16,12 @@ CASES = [
     ("Bring me the thermos", None, None, "object", "thermos"),
     ("Give me the ball I put in the box", None, "put_in", "object", "ball"),
     ("Grab all of the boxes I stacked something on", ALL, "stack", "target", "box"),
+    # "both" hangs on "me" in spaCy's parse: the head phrase's number still counts
+    ("Show me both of the cloths I shifted", 2, "move", "object", "cloth"),
+    # a plural ending like "canvas", but of a catalogue class: a plural
+    ("Show me all the bananas I picked up and placed elsewhere", ALL, "pick_place", "object",
+     "banana"),
+    ("Pick up the canvas", None, None, "object", "canvas"),
 ]
 
 
