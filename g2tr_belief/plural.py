@@ -21,7 +21,9 @@ answers. A localizer asked for every such event lists each one with probability 
 minus its card's outlier rate), so an event that no answer points at loses a factor
 ``1 - recall``, not its membership; ``g(s)`` is the density of the best answer near ``s``'s padded
 span over the uniform density of an answer about any other moment. ``partner_fit`` is how well the
-event's other participant fits a ``partner`` relation ("in *the box*").
+event's other participant fits a ``partner`` relation ("in *the box*"), relative to the track
+that fits it best (the request presumes its partner: a colour no detector names cannot rule
+the white bowl out).
 
 The segments ``s`` are read **trip by trip** (:func:`trips`): one motion of the tracks that
 rests again where it rested before, with a rest elsewhere between (a bottle taken to a cup,
@@ -143,15 +145,23 @@ def _fit(tv: TrackView, query: Query, pp: PluralParams, ip: IdentityParams) -> f
     return f
 
 
+def _ref_fit(tv: TrackView, ref: str, top: Mapping[str, float]) -> float:
+    """How well track ``tv`` fits the partner words ``ref``, relative to the best-fitting track
+    (``top[ref]``): the request presumes its partner is there, so words no track has evidence
+    for ("the white bowl" where the detectors name no colours) cannot rule the partner out."""
+    t = top.get(ref, 0.0)
+    return _words_match(tv, ref) / t if t > 0 else 0.0
+
+
 def _other_fit(seg: Segment, j: int, query: Query, ref: str, by_id: Mapping[int, TrackView],
-               pp: PluralParams) -> float:
+               top: Mapping[str, float], pp: PluralParams) -> float:
     """How well the other participant of ``seg`` (for track ``j`` in the asked role) fits
-    ``ref``: the partners' fits weighted by their mass when ``j`` is the acted-on track, the
-    acted-on track's fit when ``j`` is a partner."""
+    ``ref`` (:func:`_ref_fit`): the partners' fits weighted by their mass when ``j`` is the
+    acted-on track, the acted-on track's fit when ``j`` is a partner."""
     if j == seg.track:
-        v = sum(q * _words_match(by_id[k], ref) for k, q in seg.partners.items() if k in by_id)
+        v = sum(q * _ref_fit(by_id[k], ref, top) for k, q in seg.partners.items() if k in by_id)
     else:
-        v = _words_match(by_id[seg.track], ref) if seg.track in by_id else 0.0
+        v = _ref_fit(by_id[seg.track], ref, top) if seg.track in by_id else 0.0
     return max(min(v, 1.0), pp.partner_floor)
 
 
@@ -177,6 +187,7 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
     if query.verb is None:
         return fit
     partners = [r.ref for r in query.relations if r.kind == "partner" and isinstance(r.ref, str)]
+    top = {ref: max((_words_match(tv, ref) for tv in tracks), default=0.0) for ref in partners}
     prior = pp.event_prior / (1.0 - pp.event_prior)
     # (track, chance that it took part in the asked role, span) for every segment
     chances: dict[int, list[tuple[float, int, int]]] = {tv.id: [] for tv in tracks}
@@ -215,9 +226,9 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
                 else whole * own
             q = shape * tl / (1.0 + shape * tl) * r
             for ref in partners:
-                q *= _other_fit(s, j, query, ref, by_id, pp)
+                q *= _other_fit(s, j, query, ref, by_id, top, pp)
             chances[j].append((min(q, 1.0), s.start, s.end))
-    for j, (q, at) in _held(query, holders, by_id, partners, pp).items():
+    for j, (q, at) in _held(query, holders, by_id, partners, top, pp).items():
         if j in chances:
             chances[j].append((q, at, at))
     return {k: fit[k] * _took_part(chances[k], int(round(post.same_track_event_s * fps)))
@@ -233,7 +244,8 @@ _HOLDING = {"put_in": "object", "cover": "target"}
 
 
 def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int, TrackView],
-          partners: Sequence[str], pp: PluralParams) -> dict[int, tuple[float, int]]:
+          partners: Sequence[str], top: Mapping[str, float], pp: PluralParams
+          ) -> dict[int, tuple[float, int]]:
     """Containment as evidence of a holding event (put in, covered): track -> (chance, frame it
     was last seen). The held object of "everything I put in the box" is inside a holder that
     fits the partner words at the end (``p(holder = k)`` summed over ``k``, weighted by the fit);
@@ -246,7 +258,7 @@ def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int,
     def pf(k: int) -> float:
         f = 1.0
         for ref in partners:
-            f *= max(min(_words_match(by_id[k], ref), 1.0), pp.partner_floor) if k in by_id \
+            f *= max(min(_ref_fit(by_id[k], ref, top), 1.0), pp.partner_floor) if k in by_id \
                 else pp.partner_floor
         return f
 

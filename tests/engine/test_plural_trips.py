@@ -188,3 +188,23 @@ def test_an_appearance_where_the_track_was_seen_before_is_no_arrival():
     moved[25:] += 80.0  # seen again elsewhere: it was brought there
     tv2 = TrackView(id=3, frames=frames, boxes=moved, seen=seen)
     assert not _back_in_place(seg, {3: tv2}, pp)
+
+
+def test_partner_words_fit_relative_to_the_best_track():
+    from g2tr_belief.history import TrackView
+    from g2tr_belief.plural import _ref_fit
+    from g2tr_belief.posterior import PosteriorParams, _words_match
+
+    frames = np.arange(3)
+    box = np.tile([0.0, 0.0, 10.0, 10.0], (3, 1))
+    bowl = TrackView(id=0, frames=frames, boxes=box, seen=np.ones(3, bool),
+                     class_logp={"bowl": math.log(0.9), "cup": math.log(0.1)})
+    cup = TrackView(id=1, frames=frames, boxes=box, seen=np.ones(3, bool),
+                    class_logp={"bowl": math.log(0.2), "cup": math.log(0.8)})
+    # no detector named a colour: "white" is unknown on every track (0.3), and cannot tell
+    pp = PosteriorParams()
+    assert _words_match(bowl, "white bowl") == pytest.approx(0.9 * pp.words_unknown, rel=1e-12)
+    top = {"white bowl": 0.9 * pp.words_unknown}
+    assert _ref_fit(bowl, "white bowl", top) == pytest.approx(1.0, rel=1e-12)
+    assert _ref_fit(cup, "white bowl", top) == pytest.approx(0.2 / 0.9, rel=1e-12)
+    assert _ref_fit(cup, "white bowl", {}) == 0.0
