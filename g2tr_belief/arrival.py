@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import box_area, iou_matrix
-from .history import TrackView
+from .history import FrameBoxes, TrackView
 
 __all__ = ["ArrivalParams", "Arrival", "arrivals", "part_of"]
 
@@ -66,6 +66,26 @@ def _overlapping(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np
                           & (a[:, 1] < box[3]) & (a[:, 3] > box[1]))
 
 
+class _BoxIndex:
+    """Boxes (N, 4) indexed by their left edges, to find the ones overlapping a box without a
+    pass over all of them (:func:`_overlapping`'s rows, the same ones in the same order)."""
+
+    def __init__(self, a: NDArray[np.float64]) -> None:
+        self.a = a
+        x1 = np.ascontiguousarray(a[:, 0])
+        self.order = np.argsort(x1, kind="stable")
+        self.x1 = x1[self.order]
+        self.wmax = float((a[:, 2] - a[:, 0]).max()) if len(a) else 0.0
+
+    def overlapping(self, box: NDArray[np.float64]) -> NDArray[np.intp]:
+        # a box overlapping `box` starts left of its right edge and at most the widest box's
+        # width (and a pixel, for rounding) left of its left edge
+        lo = np.searchsorted(self.x1, box[0] - self.wmax - 1.0, side="left")
+        hi = np.searchsorted(self.x1, box[2], side="left")
+        rows = self.order[lo:hi]
+        return np.sort(rows[_overlapping(self.a[rows], box)])
+
+
 def _inside_share(a: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
     """For each row of ``a`` (N, 4), the share of its area inside ``box``."""
     iw = np.clip(np.minimum(a[:, 2], box[2]) - np.maximum(a[:, 0], box[0]), 0, None)
@@ -107,12 +127,14 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
         idx = np.repeat(np.array([i for i, _ in got], dtype=np.int64), [len(r) for r in rows])
         return np.concatenate(rows), idx
 
-    det_b, det_i = flat(frame_boxes)
+    det_b, det_i = frame_boxes.flat(d) if isinstance(frame_boxes, FrameBoxes) \
+        else flat(frame_boxes)
     hand_b, hand_i = flat(hands)
     out: dict[int, Arrival] = {}
-    for tv in tracks:
-        if tv.n_seen == 0 or tv.last_seen < last - end_w:
-            continue
+    ends = [tv for tv in tracks if not (tv.n_seen == 0 or tv.last_seen < last - end_w)]
+    # many tracks over many boxes: index the boxes once rather than pass over them per track
+    index = _BoxIndex(det_b) if len(ends) > 8 and len(det_b) > 20000 else None
+    for tv in ends:
         box = tv.box_at(tv.last_seen)
         assert box is not None
         area = max(float(box_area(box)), 1e-9)
@@ -126,7 +148,7 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
         unknown = cover_h >= p.hand_cover
         present = np.zeros(len(d), dtype=bool)
         if len(det_b):
-            ds = _overlapping(det_b, box)
+            ds = _overlapping(det_b, box) if index is None else index.overlapping(box)
             db, di = det_b[ds], det_i[ds]
             best = np.zeros(len(d))
             np.maximum.at(best, di, iou_matrix(box[None], db)[0])
@@ -136,16 +158,29 @@ def arrivals(tracks: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.f
             present = ((best >= p.min_iou) | (cover >= p.part_cover)) & ~unknown
         # walk back from the end: the run of present frames continues through hands and through
         # absences shorter than the gap
-        start: int | None = None
-        for i in range(len(d) - 1, -1, -1):
-            if present[i]:
-                start = i
-            elif not unknown[i] and start is not None and int(d[start]) - int(d[i]) > gap:
-                break
+        start = _final_run_start(present, unknown, d, gap)
         if start is None:
             continue
         out[tv.id] = Arrival(track=tv.id, frame=int(d[start]), present=present)
     return out
+
+
+def _final_run_start(present: NDArray[np.bool_], unknown: NDArray[np.bool_],
+                     d: NDArray[np.int64], gap: int) -> int | None:
+    """Index of the first frame of the final run of ``present`` frames: the walk back from the
+    end stops at the latest frame that is neither present nor unknown and lies more than
+    ``gap`` frames before the next present one; ``None`` when none is present."""
+    pres = np.flatnonzero(present)
+    if not len(pres):
+        return None
+    absent = np.flatnonzero(~present & ~unknown)
+    nxt = np.searchsorted(pres, absent, side="right")  # the next present frame after each
+    has = nxt < len(pres)
+    absent, nxt = absent[has], pres[nxt[has]]
+    stop = np.flatnonzero(d[nxt] - d[absent] > gap)
+    if not len(stop):
+        return int(pres[0])
+    return int(nxt[stop[-1]])
 
 
 def part_of(tracks: Mapping[int, TrackView], arr: Mapping[int, Arrival], fps: float,
@@ -162,19 +197,21 @@ def part_of(tracks: Mapping[int, TrackView], arr: Mapping[int, Arrival], fps: fl
     ids = [k for k in ids if k in boxes]
     area = {k: float(box_area(bx)) for k, bx in boxes.items()}
     w = int(round(together_s * fps))
-    for a in ids:
-        best: int | None = None
-        best_area = np.inf
-        for other in ids:
-            if a == other or area[other] <= WHOLE_AREA_RATIO * area[a]:
-                continue
-            if abs(arr[a].frame - arr[other].frame) > w:
-                continue
-            if _inside_share(boxes[a][None], boxes[other])[0] >= inside and \
-                    area[other] < best_area:
-                best, best_area = other, area[other]
-        if best is not None:
-            out[a] = best
+    if ids:
+        # every pair at once: the same arithmetic as _inside_share of a's box in each other's
+        B = np.array([boxes[k] for k in ids]).reshape(-1, 4)
+        ar = np.array([area[k] for k in ids])
+        fr = np.array([arr[k].frame for k in ids], dtype=np.int64)
+    for i, a in enumerate(ids):
+        box = B[i]
+        iw = np.clip(np.minimum(box[2], B[:, 2]) - np.maximum(box[0], B[:, 0]), 0, None)
+        ih = np.clip(np.minimum(box[3], B[:, 3]) - np.maximum(box[1], B[:, 1]), 0, None)
+        share = iw * ih / np.maximum(box_area(box), 1e-9)
+        fit = (ar > WHOLE_AREA_RATIO * area[a]) & (np.abs(fr[i] - fr) <= w) & (share >= inside)
+        fit[i] = False
+        if fit.any():
+            # the smallest whole, the first of equal ones
+            out[a] = ids[int(np.flatnonzero(fit)[np.argmin(ar[fit])])]
     # follow chains to the outermost whole
     for a in list(out):
         seen = {a}

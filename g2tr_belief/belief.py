@@ -102,6 +102,8 @@ class Belief:
         self._tracks = TrackStore(self.params)
         self._evidence = EvidenceStore()
         self._n_records = 0
+        self._cache_key: tuple[Any, ...] | None = None  # the state _derived's values are of
+        self._cache: dict[Any, Any] = {}
 
     @property
     def tracker(self) -> MultiObjectTracker:
@@ -263,15 +265,11 @@ class Belief:
         only the likelier gets a lower one."""
         q = parse_instruction(query) if isinstance(query, str) else query
         self.advance()
-        tracks = self.track_views()
-        arr = self.arrivals(tracks)
         v = self.video
         t = v.current_frame if frame is None else int(frame)
         if not 0 <= t <= v.current_frame:
             raise ValueError(f"posterior: field 'frame': {t} outside 0..{v.current_frame}")
-        segs = self.segments(tracks, arr)
-        holders = self.holders(tracks, end_frame=t)
-        parts = part_of({tv.id: tv for tv in tracks}, arr, self.video.fps)
+        tracks, arr, segs, holders, parts = self._derived(t)
         readings = self._evidence.readings_for(q)
         if len(readings) == 1:
             post = self._answer(readings[0].query if q.alternatives else q, tracks, segs,
@@ -287,6 +285,31 @@ class Belief:
         if frame is None or not (whole if smooth is None else smooth):
             return post
         return self._smoothed_boxes(post, tracks, t)
+
+    def _derived(self, t: int) -> tuple[list[TrackView], dict[int, Arrival], list[Segment],
+                                        dict[int, HolderBelief], dict[int, int]]:
+        """The track views, arrivals, segments, holders at ``t`` and parts a query reads,
+        computed once per state of the belief (the records taken, the frames stepped, the
+        tracker's rows and history, the cards and tunables) and frame: a second query of an
+        unchanged belief reads them again instead of recomputing the same values."""
+        tr = self._tracks.tracker
+        key = (self._n_records, self.cursor, tr.frame, len(tr), tr.history_rows, self.cards,
+               self.params, self.video)
+        old = self._cache_key
+        if old is None or old[:5] != key[:5] or any(a is not b for a, b in zip(old[5:], key[5:],
+                                                                               strict=True)):
+            self._cache_key, self._cache = key, {}
+        if "tracks" not in self._cache:
+            tracks = self.track_views()
+            arr = self.arrivals(tracks)
+            self._cache["tracks"] = (tracks, arr, self.segments(tracks, arr),
+                                     part_of({tv.id: tv for tv in tracks}, arr, self.video.fps))
+        tracks, arr, segs, parts = self._cache["tracks"]
+        if ("holders", t) not in self._cache:
+            self._cache["holders", t] = self.holders(tracks, end_frame=t)
+        # fresh containers: the values are immutable records, the lists and maps the caller's
+        return (list(tracks), dict(arr), list(segs), dict(self._cache["holders", t]),
+                dict(parts))
 
     def _answer_set(self, q: Query, readings: Sequence[Any], tracks: Sequence[TrackView],
                     segs: Sequence[Segment], holders: Mapping[int, HolderBelief],

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import box_area, box_iou, overlap_fraction, overlap_fractions
-from .history import TrackView
+from .history import SeenBoxes, TrackView
 from .interaction import CONTAINER_CLASSES
 
 __all__ = ["Holder", "HolderBelief", "ContainmentParams", "infer_holders", "containment_graph",
@@ -170,6 +170,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
     win = int(round(p.window_s * fps))
     hands = hand_boxes or {}
     out: dict[int, HolderBelief] = {}
+    seen = SeenBoxes(tracks)
     for tv in tracks:
         if tv.n_seen == 0:
             continue
@@ -190,14 +191,17 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             margin = min(last[0], last[1], w_img - last[2], h_img - last[3])
             if margin < p.border_margin_sizes * size:
                 logw[GONE] = math.log(p.p_gone_at_border)
-        for other in tracks:
+        # the most of `last` under each other track's box, over a few frames after it vanished
+        # (all tracks at once: the same overlap_fraction arithmetic, overlap_fractions)
+        best_all = np.zeros(len(tracks))
+        for f in range(t0, t0 + win + 1, max(1, win // 4)):
+            ob, has = seen.boxes_at(f)
+            ok = has & seen.seen_near(f, 2 * win)
+            best_all = np.maximum(best_all, np.where(ok, overlap_fractions(last, ob), 0.0))
+        for i, other in enumerate(tracks):
             if other.id == tv.id or other.n_seen == 0 or other.first_seen > t0 + win:
                 continue
-            best = 0.0
-            for f in range(t0, t0 + win + 1, max(1, win // 4)):
-                ob = other.box_at(f)
-                if ob is not None and other.seen_near(f, 2 * win):
-                    best = max(best, overlap_fraction(last, ob))
+            best = float(best_all[i])
             if best < p.min_overlap:
                 continue
             logw[other.id] = math.log(best * _container_weight(other, p)

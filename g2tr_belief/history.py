@@ -7,8 +7,9 @@ class and colour evidence. They never touch the tracker's mutable state.
 
 from __future__ import annotations
 
+import bisect
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 
 from .geometry import box_centre, box_size  # re-exported: the old home
 
-__all__ = ["TrackView", "box_centre", "box_size"]
+__all__ = ["FrameBoxes", "SeenBoxes", "TrackView", "box_centre", "box_size"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -102,3 +103,129 @@ class TrackView:
         if not self.class_logp:
             return None
         return max(self.class_logp.items(), key=lambda kv: kv[1])[0]
+
+
+class SeenBoxes:
+    """Every view's seen boxes in one array, to read all views' boxes at a frame in one call.
+
+    ``boxes_at(f)`` gives, for each view (in the order given), what :meth:`TrackView.box_at` of
+    ``f`` gives (the last seen box at or before ``f``): the boxes (n, 4) and whether there is one
+    (n,) (rows without one are zero). The same rows of the same arrays, so the same numbers.
+    """
+
+    __slots__ = ("views", "last_seen", "n_seen", "last_boxes", "_keys", "_boxes", "_start",
+                 "_span", "_lo")
+
+    def __init__(self, views: Sequence[TrackView]) -> None:
+        self.views = list(views)
+        n = len(self.views)
+        frames = [v.seen_frames for v in self.views]
+        self.n_seen = np.array([len(f) for f in frames], dtype=np.int64)
+        self.last_seen = np.array([v.last_seen for v in self.views], dtype=np.int64)
+        top = max((int(f[-1]) for f in frames if len(f)), default=0)
+        lo = min((int(f[0]) for f in frames if len(f)), default=0)
+        # one increasing key per seen row: the view's index, then its frame
+        self._span = top - min(lo, 0) + 2
+        self._start = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(self.n_seen, out=self._start[1:])
+        if n and self._start[-1]:
+            owner = np.repeat(np.arange(n, dtype=np.int64), self.n_seen)
+            self._keys = owner * self._span + (np.concatenate(frames) - min(lo, 0))
+            self._boxes = np.concatenate([v.seen_boxes for v in self.views])
+        else:
+            self._keys = np.zeros(0, dtype=np.int64)
+            self._boxes = np.zeros((0, 4))
+        self._lo = min(lo, 0)
+        # each view's last seen box (zeros for a view never seen)
+        self.last_boxes = np.zeros((n, 4))
+        has = self.n_seen > 0
+        self.last_boxes[has] = self._boxes[self._start[1:][has] - 1]
+
+    def boxes_at(self, frame: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        n = len(self.views)
+        f = min(max(int(frame) - self._lo, -1), self._span - 1)
+        q = np.arange(n, dtype=np.int64) * self._span + f
+        i = np.searchsorted(self._keys, q, side="right") - 1
+        ok = (i >= self._start[:-1]) & (f >= 0)
+        out = np.zeros((n, 4))
+        out[ok] = self._boxes[i[ok]]
+        return out, ok
+
+    def seen_near(self, frame: int, window: int) -> NDArray[np.bool_]:
+        """:meth:`TrackView.seen_near` of every view: a seen frame within ``window`` of
+        ``frame``, shape (n,)."""
+        n = len(self.views)
+        a = max(int(frame) - int(window) - self._lo, 0)
+        b = min(int(frame) + int(window) - self._lo, self._span - 1)
+        if a > b:
+            return np.zeros(n, dtype=bool)
+        base = np.arange(n, dtype=np.int64) * self._span
+        lo = np.searchsorted(self._keys, base + a, side="left")
+        hi = np.searchsorted(self._keys, base + b, side="right")
+        return hi > lo
+
+
+class FrameBoxes(Mapping[int, NDArray[np.float64]]):
+    """Frame -> (M, 4) px, the boxes measured at each stepped frame, kept as one array grown in
+    chunks (frames appended in increasing order): a long video's boxes take 32 bytes each, not
+    an array object per frame. Reading a frame gives a read-only view."""
+
+    def __init__(self) -> None:
+        self._frames: list[int] = []
+        self._start: list[int] = [0]
+        self._boxes = np.zeros((1024, 4))
+        self._n = 0
+
+    def append(self, frame: int, boxes: NDArray[np.float64]) -> None:
+        """Store ``boxes`` (M, 4) for ``frame``, later than every frame stored."""
+        if self._frames and frame <= self._frames[-1]:
+            raise ValueError(f"FrameBoxes: frame {frame} is not after {self._frames[-1]}")
+        b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+        e = self._n + len(b)
+        if e > len(self._boxes):
+            grown = np.zeros((max(e, 2 * len(self._boxes)), 4))
+            grown[: self._n] = self._boxes[: self._n]
+            self._boxes = grown
+        self._boxes[self._n:e] = b
+        self._n = e
+        self._frames.append(int(frame))
+        self._start.append(e)
+
+    def _index(self, frame: object) -> int:
+        if not isinstance(frame, int | np.integer):
+            return -1
+        i = bisect.bisect_left(self._frames, int(frame))
+        return i if i < len(self._frames) and self._frames[i] == frame else -1
+
+    def __getitem__(self, frame: int) -> NDArray[np.float64]:
+        i = self._index(frame)
+        if i < 0:
+            raise KeyError(frame)
+        v = self._boxes[self._start[i]:self._start[i + 1]]
+        v.flags.writeable = False
+        return v
+
+    def __contains__(self, frame: object) -> bool:
+        return self._index(frame) >= 0
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._frames)
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def flat(self, frames: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Every box at ``frames`` (increasing) in one array (K, 4), and the index in ``frames``
+        of each box's frame (K,): the frames' boxes in order, frames without any left out."""
+        if len(frames) == len(self._frames) and np.array_equal(frames, self._frames):
+            counts = np.diff(np.asarray(self._start, dtype=np.int64))
+            idx = np.repeat(np.arange(len(frames), dtype=np.int64), counts)
+            flat = self._boxes[: self._n]
+            flat.flags.writeable = False
+            return flat, idx
+        got = [(i, self[f]) for i, f in enumerate(frames.tolist()) if f in self]
+        got = [(i, b) for i, b in got if len(b)]
+        if not got:
+            return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
+        idx = np.repeat(np.array([i for i, _ in got], dtype=np.int64), [len(b) for _, b in got])
+        return np.concatenate([b for _, b in got]), idx

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import box_area, box_centre, box_gap, box_size, overlap_fraction
-from .history import TrackView
+from .geometry import box_area, box_centre, box_gap, box_size, overlap_fractions
+from .history import SeenBoxes, TrackView
 from .verbs import VerbTable, default_table
 
 __all__ = ["Segment", "SegmentParams", "extract_segments", "verb_likelihood",
@@ -127,14 +127,68 @@ def _reversals(c: NDArray[np.float64], size: float, frac: float = 0.2) -> int:
         return 0
     d = c - c[0]
     u, s, vt = np.linalg.svd(d - d.mean(axis=0), full_matrices=False)
-    proj = d @ vt[0]
-    pl = proj.tolist()  # Python floats: the same doubles, walked far faster than an array
+    return _hysteresis_turns(d @ vt[0], frac * size)
+
+
+def _hysteresis_turns(x: NDArray[np.float64], h: float) -> int:
+    """Turns of ``x`` by more than ``h`` (> 0) against its running extreme: the walk
+
+    ``direction, extreme = 0, x[0]``; for each later ``v``: a fall under ``extreme - h`` while
+    not falling turns down (counted when it was rising), a rise over ``extreme + h`` while not
+    rising turns up (counted when it was falling), else ``extreme`` follows ``v`` in the
+    current direction (any way while still undecided).
+
+    Computed a phase at a time: the first turn is the first step of more than ``h`` (while
+    undecided the extreme is the previous value); a rising phase from ``i`` ends at the first
+    ``v`` under the running maximum since ``i`` minus ``h``, a falling one at the first over
+    the running minimum plus ``h``; each phase is searched in blocks that double in length,
+    so the cost is about linear in ``len(x)`` however many turns there are."""
+    n = len(x)
+    if n < 2:
+        return 0
+    if not h > 0:
+        return _hysteresis_walk(x.tolist(), h)
+    # undecided: extreme == previous value, so the first |step| > h decides
+    first = np.flatnonzero((x[1:] < x[:-1] - h) | (x[1:] > x[:-1] + h))
+    if not len(first):
+        return 0
+    i = int(first[0]) + 1
+    rising = bool(x[i] > x[i - 1] + h)
+    turns = 0
+    while True:
+        ext = x[i]
+        j = i + 1
+        block = 64
+        hit = -1
+        while j < n:
+            seg = x[j:j + block]
+            if rising:
+                run = np.maximum(np.maximum.accumulate(seg), ext)
+                cross = seg < run - h
+            else:
+                run = np.minimum(np.minimum.accumulate(seg), ext)
+                cross = seg > run + h
+            if cross.any():
+                hit = j + int(np.argmax(cross))
+                break
+            ext = run[-1]
+            j += len(seg)
+            block *= 2
+        if hit < 0:
+            return turns
+        turns += 1
+        rising = not rising
+        i = hit
+
+
+def _hysteresis_walk(pl: Sequence[float], h: float) -> int:
+    """:func:`_hysteresis_turns` as the walk over every value (any ``h``)."""
     turns, direction, extreme = 0, 0, pl[0]
     for x in pl[1:]:
-        if direction >= 0 and x < extreme - frac * size:
+        if direction >= 0 and x < extreme - h:
             turns += direction > 0
             direction, extreme = -1, x
-        elif direction <= 0 and x > extreme + frac * size:
+        elif direction <= 0 and x > extreme + h:
             turns += direction < 0
             direction, extreme = 1, x
         elif (direction >= 0 and x > extreme) or (direction <= 0 and x < extreme):
@@ -163,6 +217,7 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
     last_frame = max((int(tv.frames[-1]) for tv in tracks if len(tv.frames)), default=0)
     first_frame = min((int(tv.frames[0]) for tv in tracks if len(tv.frames)), default=0)
     segs: list[Segment] = []
+    seen = SeenBoxes(list(by_id.values()))
     for tv in tracks:
         if tv.n_seen < 2:
             continue
@@ -178,7 +233,7 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
             path = float(np.linalg.norm(np.diff(cs, axis=0), axis=1).sum())
             ar = np.log(np.maximum(box_size(bs)[:, 0], 1e-6) / np.maximum(box_size(bs)[:, 1], 1e-6))
             far = int(np.argmax(np.linalg.norm(cs - cs[0], axis=1)))
-            partners, kind = _partners_move(tv, by_id, int(t[m][far]), bs[far], bs[-1], e, fps,
+            partners, kind = _partners_move(tv, seen, int(t[m][far]), bs[far], bs[-1], e, fps,
                                              p)
             segs.append(Segment(track=tv.id, start=a, end=e, kind="move", displacement=disp,
                                 path=path, reversals=_reversals(cs, size, p.reversal_sizes),
@@ -199,17 +254,17 @@ def extract_segments(tracks: Sequence[TrackView], n_frames: int, fps: float,
             continue
         if arrived is not None:
             if arrived > first_frame + margin:
-                partners, kind = _partners_appear(tv, by_id, fps, p, at=arrived)
+                partners, kind = _partners_appear(tv, seen, fps, p, at=arrived)
                 segs.append(Segment(track=tv.id, start=max(arrived - margin, 0), end=arrived,
                                     kind="appear", size=size, partners=partners,
                                     partner_kind=kind))
         elif tv.first_seen > first_frame + margin:
-            partners, kind = _partners_appear(tv, by_id, fps, p)
+            partners, kind = _partners_appear(tv, seen, fps, p)
             segs.append(Segment(track=tv.id, start=max(tv.first_seen - margin, 0),
                                 end=tv.first_seen, kind="appear", size=size, partners=partners,
                                 partner_kind=kind))
         if tv.last_seen < last_frame - margin:
-            partners, kind = _partners_vanish(tv, by_id, fps, p)
+            partners, kind = _partners_vanish(tv, seen, fps, p)
             segs.append(Segment(track=tv.id, start=tv.last_seen,
                                 end=min(tv.last_seen + margin, n_frames - 1), kind="vanish",
                                 size=size, partners=partners, partner_kind=kind))
@@ -247,56 +302,67 @@ def _normalise(w: dict[int, float]) -> dict[int, float]:
     return {k: v / z for k, v in w.items()} if z > 0 else {}
 
 
-def _partners_move(tv: TrackView, by_id: Mapping[int, TrackView], far_frame: int,
+def _partners_move(tv: TrackView, seen: SeenBoxes, far_frame: int,
                    far_box: NDArray[np.float64], end_box: NDArray[np.float64], end: int,
                    fps: float, p: SegmentParams) -> tuple[dict[int, float], str]:
     """Who the moving track met: the object it ended on (stack, cover), else the one closest at
-    its far point (pour)."""
+    its far point (pour). ``seen`` holds every track's seen boxes (all read at once)."""
     under: dict[int, float] = {}
     beside: dict[int, float] = {}
     win = int(round(p.partner_window_s * fps))
-    for k, other in by_id.items():
+    ob, has_ob = seen.boxes_at(end)
+    # overlap_fraction(ob, end_box) of every track's box at the end, the same arithmetic
+    iw = np.minimum(ob[:, 2], end_box[2]) - np.maximum(ob[:, 0], end_box[0])
+    ih = np.minimum(ob[:, 3], end_box[3]) - np.maximum(ob[:, 1], end_box[1])
+    area = np.maximum((ob[:, 2] - ob[:, 0]) * (ob[:, 3] - ob[:, 1]), 1e-9)
+    ok = has_ob & (iw > 0) & (ih > 0)
+    ov = np.zeros(len(ob))
+    ov[ok] = iw[ok] * ih[ok] / area[ok]
+    fb, has_fb = seen.boxes_at(far_frame)
+    # box_gap(far_box, fb) and its weight for every track's box at the far point
+    dx = np.maximum(np.maximum(far_box[0] - fb[:, 2], fb[:, 0] - far_box[2]), 0.0)
+    dy = np.maximum(np.maximum(far_box[1] - fb[:, 3], fb[:, 1] - far_box[3]), 0.0)
+    scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(far_box))), p.min_scale_px)
+    near = np.exp(-np.hypot(dx, dy) / scale)
+    last = seen.last_seen.tolist()
+    vanished_any = False
+    for i, other in enumerate(seen.views):
+        k = other.id
         if k == tv.id:
             continue
-        ob = other.box_at(end)
-        if ob is not None:
-            ov = overlap_fraction(ob, end_box)
-            if ov > p.on_top_overlap:
+        if has_ob[i]:
+            o = float(ov[i])
+            if o > p.on_top_overlap:
                 # it ended on top of `other`: covered if other vanished then, else stacked on
-                vanished = other.last_seen <= end + win and other.last_seen >= far_frame - win
-                under[k] = ov * (p.covered_weight if vanished else 1.0)
-        fb = other.box_at(far_frame)
-        if fb is not None:
-            g = box_gap(far_box, fb)
-            scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(far_box))), p.min_scale_px)
-            beside[k] = float(np.exp(-g / scale))
+                vanished = far_frame - win <= last[i] <= end + win
+                under[k] = o * (p.covered_weight if vanished else 1.0)
+                vanished_any = vanished_any or last[i] <= end + win
+        if has_fb[i]:
+            beside[k] = float(near[i])
     if under:
-        vanished_any = any(by_id[k].last_seen <= end + win for k in under)
         return _normalise(under), "covered" if vanished_any else "under"
     return _normalise({k: v for k, v in beside.items() if v > p.beside_min_weight}), "beside"
 
 
-def _partners_vanish(tv: TrackView, by_id: Mapping[int, TrackView],
+def _partners_vanish(tv: TrackView, seen: SeenBoxes,
                      fps: float, p: SegmentParams) -> tuple[dict[int, float], str]:
-    """Containers the track vanished into or under."""
+    """Containers the track vanished into or under (every track's boxes read at once)."""
     last = tv.box_at(tv.last_seen)
     assert last is not None  # tracks with seen frames only
     win = int(round(p.partner_window_s * fps))
+    best = np.zeros(len(seen.views))
+    for f in (tv.last_seen, tv.last_seen + win // 2, tv.last_seen + win):
+        ob, has = seen.boxes_at(f)
+        ok = has & seen.seen_near(f, win)
+        best = np.maximum(best, np.where(ok, overlap_fractions(last, ob), 0.0))
     w: dict[int, float] = {}
-    for k, other in by_id.items():
-        if k == tv.id:
-            continue
-        best = 0.0
-        for f in (tv.last_seen, tv.last_seen + win // 2, tv.last_seen + win):
-            ob = other.box_at(f)
-            if ob is not None and other.seen_near(f, win):
-                best = max(best, overlap_fraction(last, ob))
-        if best > p.into_overlap:
-            w[k] = best
+    for i, other in enumerate(seen.views):
+        if other.id != tv.id and best[i] > p.into_overlap:
+            w[other.id] = float(best[i])
     return _normalise(w), "into"
 
 
-def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
+def _partners_appear(tv: TrackView, seen: SeenBoxes,
                      fps: float, p: SegmentParams,
                      at: int | None = None) -> tuple[dict[int, float], str]:
     """A track that vanished where this one appeared (replaced it)."""
@@ -304,16 +370,19 @@ def _partners_appear(tv: TrackView, by_id: Mapping[int, TrackView],
     first = tv.box_at(t0) if at is None else tv.box_at(tv.last_seen)
     assert first is not None
     win = int(round(p.replaced_window_s * fps))
+    ob = seen.last_boxes
+    # box_gap(first, ob) of every track's last seen box, the same arithmetic
+    dx = np.maximum(np.maximum(first[0] - ob[:, 2], ob[:, 0] - first[2]), 0.0)
+    dy = np.maximum(np.maximum(first[1] - ob[:, 3], ob[:, 1] - first[3]), 0.0)
+    scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(first))), p.min_scale_px)
+    near = np.exp(-np.hypot(dx, dy) / scale)
+    last = seen.last_seen.tolist()
     w: dict[int, float] = {}
-    for k, other in by_id.items():
-        if k == tv.id or other.n_seen == 0:
+    for i, other in enumerate(seen.views):
+        if other.id == tv.id or seen.n_seen[i] == 0:
             continue
-        if t0 - win <= other.last_seen <= t0:
-            ob = other.box_at(other.last_seen)
-            assert ob is not None
-            g = box_gap(first, ob)
-            scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(first))), p.min_scale_px)
-            w[k] = float(np.exp(-g / scale))
+        if t0 - win <= last[i] <= t0:
+            w[other.id] = float(near[i])
     return _normalise({k: v for k, v in w.items() if v > p.replaced_min_weight}), "replaced"
 
 

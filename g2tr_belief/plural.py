@@ -60,7 +60,7 @@ from numpy.typing import NDArray
 from .answer_set import AnswerSet, Member
 from .containment import GONE, HolderBelief, carrier_distribution
 from .geometry import box_centre, box_gap, box_iou, box_size, overlap_fraction
-from .history import TrackView
+from .history import SeenBoxes, TrackView
 from .identity import IdentityParams, _word_p
 from .interaction import (
     Segment,
@@ -440,6 +440,7 @@ def trips(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralPa
         return [(seg, False)]
     cuts.append((start, seg.end, False))
     sp = segments or SegmentParams()
+    seen = SeenBoxes(list(by_id.values())) if len(cuts) > 1 else None
     out = []
     for k, (a, e, round_trip) in enumerate(cuts):
         fr = np.asarray(tv.seen_frames)
@@ -454,8 +455,11 @@ def trips(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralPa
         far = int(np.argmax(np.linalg.norm(cs - cs[0], axis=1)))
         ar = np.log(np.maximum(box_size(bs)[:, 0], 1e-6) / np.maximum(box_size(bs)[:, 1], 1e-6))
         last_piece = k == len(cuts) - 1
-        partners, kind = (seg.partners, seg.partner_kind) if last_piece else _partners_move(
-            tv, by_id, int(fr[m][far]), bs[far], bs[-1], e, fps, sp)
+        if last_piece or seen is None:
+            partners, kind = seg.partners, seg.partner_kind
+        else:
+            partners, kind = _partners_move(tv, seen, int(fr[m][far]), bs[far], bs[-1], e, fps,
+                                            sp)
         out.append((replace(seg, start=a, end=e, displacement=float(np.hypot(*(cs[-1] - cs[0]))),
                             path=path, reversals=_reversals(cs, size, sp.reversal_sizes),
                             aspect_change=float(abs(ar[-1] - ar[0])), partners=partners,

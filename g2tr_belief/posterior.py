@@ -36,6 +36,7 @@ from .history import TrackView
 from .identity import class_match
 from .interaction import Segment, role_distribution, verb_likelihood
 from .query import Query, _noun_phrase
+from .tracking.association import logsumexp_rows
 from .verbs import VerbTable, default_table
 
 __all__ = ["Candidate", "EventPosterior", "Posterior", "PosteriorParams", "answer_query",
@@ -572,12 +573,24 @@ def segment_posterior(segs: Sequence[Segment], query: Query, tracks: Mapping[int
     if not segs:
         return []
     lp = _segment_log_prior(segs, query, tracks, id_logp, time_ll, fps, p, sub, table)
-    role_lp = np.array([logsumexp([math.log(max(q, 1e-300)) + id_logp.get(k, -np.inf)
-                                   for k, q in role_distribution(s, query.verb, query.role,
-                                                                 table=table).items()]
-                                  or [-np.inf]) for s in segs])
+    role_lp = np.array([_logsumexp_list([math.log(max(q, 1e-300)) + id_logp.get(k, -np.inf)
+                                         for k, q in role_distribution(s, query.verb, query.role,
+                                                                       table=table).items()]
+                                        or [-np.inf]) for s in segs])
     post = normalise(lp + role_lp)
     return [(s, float(math.exp(v))) for s, v in zip(segs, post, strict=True) if np.isfinite(v)]
+
+
+def _logsumexp_list(v: Sequence[float]) -> float:
+    """``scipy.special.logsumexp(v)`` of a short list, the same number: one term is itself
+    (scipy's steps give ``log1p(0) + log(1) + v[0]``), finite ones take
+    :func:`~g2tr_belief.tracking.association.logsumexp_rows`, the rest scipy."""
+    if len(v) == 1:
+        return float(v[0])
+    a = np.asarray(v, dtype=np.float64)
+    if np.isfinite(a).all():
+        return float(logsumexp_rows(a[None])[0, 0])
+    return float(logsumexp(a))
 
 
 def _unseen_loglik(contributions: Mapping[str, NDArray[np.float64]]) -> float:
@@ -949,7 +962,7 @@ def _identity_term(segs: Sequence[Segment], query: Query, ids: Sequence[int],
         v = [math.log(q) + id_ll[index[k]] for k, q in
              role_distribution(s, query.verb, query.role, table=table).items()
              if k in index and q > 0]
-        out.append(float(logsumexp(v)) if v else -math.inf)
+        out.append(_logsumexp_list(v) if v else -math.inf)
     return np.array(out)
 
 

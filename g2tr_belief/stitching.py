@@ -85,13 +85,16 @@ def _class_sim(a: TrackView, b: TrackView) -> float:
     return float(sum(a.class_p(c) * b.class_p(c) for c in a.class_logp))
 
 
-def _handover_distance(a: TrackView, b: TrackView, max_size_ratio: float = 1.6) -> float:
+def _handover_distance(a: TrackView, b: TrackView, max_size_ratio: float = 1.6,
+                       shape: Sequence[tuple[NDArray[np.float64], float]] | None = None) -> float:
     """Smallest centre distance, in sizes, between a seen box of ``a`` and the nearest-in-time
-    seen box of ``b``, over the frames where the sighting switches between them."""
+    seen box of ``b``, over the frames where the sighting switches between them.
+
+    ``shape``: each view's seen centres and median size (:func:`_centres_and_size`) taken
+    beforehand, ``a``'s then ``b``'s."""
     fa, fb = a.seen_frames, b.seen_frames
-    ca, cb = box_centre(a.seen_boxes), box_centre(b.seen_boxes)
-    sa = float(np.median(np.sqrt(np.prod(box_size(a.seen_boxes), axis=1))))
-    sb = float(np.median(np.sqrt(np.prod(box_size(b.seen_boxes), axis=1))))
+    (ca, sa), (cb, sb) = shape if shape is not None else (_centres_and_size(a),
+                                                          _centres_and_size(b))
     if abs(math.log(max(sa, 1e-6) / max(sb, 1e-6))) > math.log(max_size_ratio):
         return math.inf  # clearly different sizes
     idx = np.clip(np.searchsorted(fb, fa), 0, len(fb) - 1)
@@ -99,6 +102,12 @@ def _handover_distance(a: TrackView, b: TrackView, max_size_ratio: float = 1.6) 
     near = np.where(np.abs(fb[idx] - fa) <= np.abs(fb[prev] - fa), idx, prev)
     d = np.linalg.norm(ca - cb[near], axis=1) / max(0.5 * (sa + sb), 1e-6)
     return float(d.min())
+
+
+def _centres_and_size(v: TrackView) -> tuple[NDArray[np.float64], float]:
+    """The seen boxes' centres (S, 2) and their median size (square root of area), px."""
+    return (box_centre(v.seen_boxes),
+            float(np.median(np.sqrt(np.prod(box_size(v.seen_boxes), axis=1)))))
 
 
 def merge_views(parts: Sequence[TrackView]) -> TrackView:
@@ -163,6 +172,7 @@ def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = Non
     n = len(tracks)
     seen_sets = _frame_bitsets(tracks)
     pairs: list[tuple[float, int, int]] = []
+    shape: dict[int, tuple[NDArray[np.float64], float]] = {}
     for i in range(n):
         for j in range(i + 1, n):
             if (seen_sets[i] & seen_sets[j]).bit_count() > p.max_shared_frames:
@@ -171,7 +181,11 @@ def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = Non
                 continue
             if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
                 continue
-            d = _handover_distance(tracks[i], tracks[j], p.max_size_ratio)
+            for k in (i, j):
+                if k not in shape:
+                    shape[k] = _centres_and_size(tracks[k])
+            d = _handover_distance(tracks[i], tracks[j], p.max_size_ratio,
+                                   (shape[i], shape[j]))
             if d <= p.max_gap_size:
                 pairs.append((d, i, j))
     parent = list(range(n))

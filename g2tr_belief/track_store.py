@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .checkpoint import BOXES
-from .history import TrackView
+from .history import FrameBoxes, TrackView
 from .measurements import EXTERNAL_RUN_BASE, FrameMeasurements
 from .params import BeliefParams
 from .stitching import split_jumps, stitch_tracks
@@ -70,7 +70,7 @@ class TrackStore:
         self.tracker = MultiObjectTracker(params.tracker)
         self._stepped_frames: list[int] = []  # frames the tracker stepped (runs alone too)
         self._dense_frames: list[int] = []  # frames a whole-image detector looked at
-        self._frame_boxes: dict[int, NDArray[np.float64]] = {}
+        self._frame_boxes = FrameBoxes()
         self._colors: dict[int, dict[str, float]] = defaultdict(dict)
         self._jumps: dict[int, int] = {}  # track a run jumped to -> the track it left
         self._run_tracks: set[int] = set()  # tracks a single-object run's box went to
@@ -85,7 +85,7 @@ class TrackStore:
         return self._dense_frames
 
     @property
-    def frame_boxes(self) -> Mapping[int, NDArray[np.float64]]:
+    def frame_boxes(self) -> FrameBoxes:
         return self._frame_boxes
 
     @property
@@ -113,7 +113,7 @@ class TrackStore:
         self._stepped_frames.append(m.frame)
         if m.dense:
             self._dense_frames.append(m.frame)
-        self._frame_boxes[m.frame] = m.boxes.copy()
+        self._frame_boxes.append(m.frame, m.boxes)
         for i, tid in enumerate(res.det_track):
             named = m.colors[i]
             if tid < 0 or named is None:
@@ -127,9 +127,10 @@ class TrackStore:
         """What the tracker knows about every confirmed object (hands and clutter excluded)."""
         p = self.params
         out = []
+        stepped = np.asarray(self._stepped_frames, dtype=np.int64)
         for tid in self.tracker.track_ids:
             h = self.tracker.history(int(tid))
-            seen = _drop_isolated(h.frames, h.seen, self._stepped_frames, p.isolated_gap)
+            seen = _drop_isolated(h.frames, h.seen, stepped, p.isolated_gap)
             if int(seen.sum()) < p.min_track_seen and int(tid) not in self._run_tracks:
                 # few sightings are clutter, unless a run prompted with a grounded box saw it
                 continue
@@ -201,8 +202,9 @@ class TrackStore:
         self._stepped_frames = list(s.dense_frames if s.stepped_frames is None
                                     else s.stepped_frames)
         self._colors = defaultdict(dict, {k: dict(v) for k, v in s.colors.items()})
-        self._frame_boxes = {k: np.array(v, dtype=np.float64).reshape(-1, 4)
-                             for k, v in s.frame_boxes.items()}
+        self._frame_boxes = FrameBoxes()
+        for k in sorted(s.frame_boxes):
+            self._frame_boxes.append(int(k), np.array(s.frame_boxes[k], dtype=np.float64).reshape(-1, 4))
         self._jumps = dict(s.jumps)
         self._run_tracks = set(s.run_tracks)
         self._run_sightings = defaultdict(dict, {int(k): {int(f): int(r) for f, r in v.items()}
@@ -233,16 +235,18 @@ def _drop_isolated(frames: NDArray[np.int64], seen: NDArray[np.bool_], dense: Se
     d = np.asarray(dense, dtype=np.int64)
     idx = np.flatnonzero(seen)
     rank = np.searchsorted(d, frames[idx])
-    out = seen.copy()
-    # split the sightings into runs on consecutive detector frames
+    # the sightings in runs on consecutive detector frames: run r is idx[start[r]:end[r]]
     breaks = np.flatnonzero(np.diff(rank) > 1) + 1
-    runs = np.split(np.arange(len(idx)), breaks)
-    for r, run in enumerate(runs):
-        if r == 0 or len(run) > burst:
-            continue
-        before = rank[run[0]] - rank[runs[r - 1][-1]] - 1
-        after = (rank[runs[r + 1][0]] - rank[run[-1]] - 1) if r + 1 < len(runs) \
-            else len(d) - rank[run[-1]] - 1
-        if before >= gap and (after >= gap or r + 1 == len(runs)):
-            out[idx[run]] = False
+    start = np.concatenate([[0], breaks])
+    end = np.concatenate([breaks, [len(idx)]])
+    before = np.zeros(len(start), dtype=np.int64)
+    before[1:] = rank[start[1:]] - rank[end[:-1] - 1] - 1
+    after = np.zeros(len(start), dtype=np.int64)
+    after[:-1] = rank[start[1:]] - rank[end[:-1] - 1] - 1
+    last = np.zeros(len(start), dtype=bool)
+    last[-1] = True
+    drop = (end - start <= burst) & (before >= gap) & ((after >= gap) | last)
+    drop[0] = False
+    out = seen.copy()
+    out[idx[np.repeat(drop, end - start)]] = False
     return out

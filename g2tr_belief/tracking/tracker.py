@@ -47,7 +47,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import logsumexp
 
-from .association import associate, class_logp, cosine_distance, label_nll, mahalanobis_sq
+from .association import (
+    associate,
+    class_logp,
+    cosine_distance,
+    label_nll,
+    logsumexp_rows,
+    mahalanobis_sq,
+)
 from .kalman import (
     cv_model,
     damp_velocity_inplace,
@@ -333,6 +340,10 @@ _EMPTY_I = _readonly(np.empty(0, dtype=np.int64))
 # Status codes as plain ints: enum attribute lookups cost microseconds on the hot path.
 _TENT, _CONF, _COAST, _DORM = (int(s) for s in TrackStatus)
 
+# Still rows (dormant, frozen) from which on, when they are a quarter of all rows or more, the
+# moving rows are predicted and updated apart (MultiObjectTracker._many_still).
+_MIN_STILL_APART = 4
+
 # Checkpoint keys of the integer per-track fields, in the order of version 1.
 _INT_FIELDS = ("ids", "status", "hits", "first_seen", "last_seen", "frozen", "run", "has_app")
 
@@ -575,6 +586,14 @@ class MultiObjectTracker:
         if coast.any():
             damp_velocity_inplace(x, P, coast.nonzero()[0], self.params.velocity_damping**dt)
         s2 = self._s2(x)
+        if still is not None and self._many_still(n):
+            # most rows are still: predict the moving ones alone (each row's numbers are the
+            # same however many rows go with it; a still row's predict is discarded anyway)
+            mv = (~still).nonzero()[0]
+            xm, Pm = x[mv], P[mv]
+            predict_inplace(xm, Pm, s2[mv][:, None, None] * self._q_unit(dt), dt, symmetrise)
+            x[mv], P[mv] = xm, Pm
+            return s2
         Q = s2[:, None, None] * self._q_unit(dt)
         if still is None:
             predict_inplace(x, P, Q, dt, symmetrise)
@@ -584,6 +603,13 @@ class MultiObjectTracker:
             predict_inplace(x, P, Q, dt, symmetrise)
             P[sr] = P_still
         return s2
+
+    def _many_still(self, n: int) -> bool:
+        """Whether enough rows are still (dormant, frozen) that the moving rows are predicted
+        and updated alone rather than every row in one batch (the same numbers either way:
+        a still row's covariance is diagonal and its velocity zero, so the batch leaves it as
+        it was)."""
+        return self._n_still >= _MIN_STILL_APART and 4 * self._n_still >= n
 
     def _hypothesise(self, dets: _Detections, still: BoolArray | None, s2: FloatArray) -> _Hypotheses:
         """Cost (n, M) of every (track, detection) pair, gated pairs set to ``max_cost``.
@@ -734,6 +760,18 @@ class MultiObjectTracker:
         if still is not None and rows.size:
             moving = ~still[rows]
             rows, cols = rows[moving], cols[moving]
+        if still is not None and self._many_still(n):
+            mv = (~still).nonzero()[0]  # the moving rows alone (see _many_still)
+            pos = np.searchsorted(mv, rows)  # each updated row's place among them
+            active_m = np.zeros(len(mv))
+            active_m[pos] = 1.0
+            z = np.zeros((len(mv), dets.z.shape[1]))
+            z[pos] = dets.z[cols]
+            xm, Pm = t.x[mv], t.P[mv]
+            update_inplace(xm, Pm, z, hyp.S_inv[mv], hyp.r[mv],
+                           None if len(rows) == len(mv) else active_m)
+            t.x[mv], t.P[mv] = xm, Pm
+            return
         active = None
         if rows.size < n:
             active = np.zeros(n)
@@ -1131,7 +1169,8 @@ class MultiObjectTracker:
         """``log`` of the label posterior's normaliser: the vocabulary's terms plus one per
         class outside it (``class_alternatives + 1`` classes in all, at least)."""
         extra = self.params.class_alternatives + 1 - len(self._vocab)
-        return float(np.logaddexp(logsumexp(lp), math.log(extra))) if extra > 0 else float(logsumexp(lp))
+        z = logsumexp_rows(lp[None])[0, 0]  # scipy's logsumexp(lp), bit for bit
+        return float(np.logaddexp(z, math.log(extra))) if extra > 0 else float(z)
 
     def appearance(self, track_id: int) -> FloatArray | None:
         """Unit-norm running-mean appearance vector (K,) of a track, None if it has none."""
@@ -1164,6 +1203,11 @@ class MultiObjectTracker:
         if sel.size == 0:
             return None
         return z_to_box(self._log.z[sel[-1]])
+
+    @property
+    def history_rows(self) -> int:
+        """Rows in the history log (it only grows: every box a track had is a row)."""
+        return self._log.n
 
     def __len__(self) -> int:
         return self._t.n

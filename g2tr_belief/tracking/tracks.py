@@ -169,6 +169,23 @@ class HistoryLog:
         self.seen[h:e] = seen
         self.n = e
 
+    def _extend_index(self) -> None:
+        """Bring the rows-by-track index up to the appended rows: the new rows sorted (stable)
+        and merged in after the old rows of the same track, which is where a stable sort of the
+        whole log puts them (they come later in the log), at a cost linear in the log."""
+        old_n = max(self._index_n, 0)
+        if old_n == 0 or self._index_n > self.n:
+            self._by_track = np.argsort(self.track[: self.n], kind="stable")
+            self._track_sorted = self.track[: self.n][self._by_track]
+            self._index_n = self.n
+            return
+        new = np.argsort(self.track[old_n: self.n], kind="stable") + old_n
+        new_t = self.track[new]
+        at = np.searchsorted(self._track_sorted, new_t, side="right")
+        self._by_track = np.insert(self._by_track, at, new)
+        self._track_sorted = np.insert(self._track_sorted, at, new_t)
+        self._index_n = self.n
+
     def rows_of(self, track_id: int, up_to_frame: int | None = None) -> NDArray[np.intp]:
         """Log rows of one track in frame order, optionally only those at frames <= ``up_to_frame``."""
         hi = self.n if up_to_frame is None else int(
@@ -178,8 +195,6 @@ class HistoryLog:
         # every row of one track: one stable sort of the log serves every track's lookup until
         # the next append (a query reads every track; scanning the log for each was O(H x N))
         if self._index_n != self.n:
-            self._by_track = np.argsort(self.track[: self.n], kind="stable")
-            self._track_sorted = self.track[: self.n][self._by_track]
-            self._index_n = self.n
+            self._extend_index()
         a, b = np.searchsorted(self._track_sorted, [int(track_id), int(track_id) + 1])
         return self._by_track[a:b]
