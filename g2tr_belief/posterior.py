@@ -317,7 +317,9 @@ def spatial_loglik(kind: str, ref: str, tracks: Sequence[TrackView], frame: int,
     that fit ``ref`` (``_words_match``, as weights), and for each the chance ``j`` lies on the
     asked side of it (``left_of`` / ``right_of``: a logistic step of the horizontal offset of
     the centres over ``side_scale_sizes`` reference sizes, times nearness) or next to it
-    (``beside``: ``exp(-gap / (beside_gap_sizes * size))``), plus ``spatial_floor``. When no
+    (``beside``: ``exp(-gap / (beside_gap_sizes * size))``); a side is times the share of
+    ``j``'s box outside the reference's (a sponge in the bowl is on neither side of it); plus
+    ``spatial_floor``. When no
     track fits ``ref`` by ``spatial_min_fit`` (the banana was never seen), every ``j`` gets 0."""
     p = p or PosteriorParams()
     n = len(tracks)
@@ -348,7 +350,11 @@ def spatial_loglik(kind: str, ref: str, tracks: Sequence[TrackView], frame: int,
             else:
                 dx = float(cj[0] - box_centre(bk)[0]) / (p.side_scale_sizes * size)
                 dx = dx if kind == "right_of" else -dx
-                g = 1.0 / (1.0 + math.exp(-max(min(dx, 50.0), -50.0))) * (0.5 + 0.5 * near)
+                # what lies in or on the reference (its box inside the reference's) is on
+                # neither side of it: only the share of j's box outside the reference counts
+                # (for "beside" / "nearest the notebook", what lies on it is the nearest)
+                g = 1.0 / (1.0 + math.exp(-max(min(dx, 50.0), -50.0))) * (0.5 + 0.5 * near) \
+                    * (1.0 - overlap_fraction(bj, bk))
             lik += w[k] * g
         out[j] = p.spatial_floor + (1 - p.spatial_floor) * lik
     return np.log(out)

@@ -70,7 +70,9 @@ class ParticleParams:
 
     Attributes
     ----------
-    n_particles : number of particles.
+    n_particles : number of particles. 8192: on a 3-cup game with 2 swaps whose exact posterior
+        leaves real doubt (top answer 0.53), the total-variation distance to exact enumeration
+        was 0.0135 on average over generator seeds 0-7 (at most 0.023); 4096 gave 0.026.
     p_detect : chance a free object is detected (detector card).
     clutter_density : density of false boxes per frame over the measurement space
         ``(cx, cy, w, h)``, per px^4: the card's clutter per frame over the image area and over
@@ -90,7 +92,7 @@ class ParticleParams:
     resample_ess : resample when the effective sample size is under this share of N.
     """
 
-    n_particles: int = 4096
+    n_particles: int = 8192
     p_detect: float = 0.9
     clutter_density: float = 1.6e-11
     p_switch: float = 0.01

@@ -330,6 +330,36 @@ def test_right_of_the_banana_by_hand(make_view) -> None:
     assert spatial_loglik("right_of", "banana", [left, right], 10, pp).tolist() == [0.0, 0.0]
 
 
+def test_what_lies_in_the_reference_is_not_beside_it(make_view) -> None:
+    from g2tr_belief.posterior import PosteriorParams, spatial_loglik
+
+    f = np.arange(0, 11)
+    bowl = make_view(1, f, [40.0, 220.0, 140.0, 320.0], classes={"bowl": 1.0})
+    inside = make_view(2, f, [70.0, 240.0, 110.0, 300.0], classes={"sponge": 1.0})  # in it
+    half = make_view(3, f, [120.0, 240.0, 160.0, 300.0], classes={"sponge": 1.0})  # half out
+    pp = PosteriorParams()
+    for kind in ("right_of", "left_of"):
+        ll = spatial_loglik(kind, "bowl", [bowl, inside, half], 10, pp)
+        # the sponge wholly in the bowl: the bowl (1/1.02 of the reference weight) counts 0;
+        # only the other sponge, a reference at the class floor (0.02/1.02), can count
+        assert ll[1] <= math.log(pp.spatial_floor + (1 - pp.spatial_floor) * 0.02 / 1.02) + 1e-12
+    ll = spatial_loglik("right_of", "bowl", [bowl, inside, half], 10, pp)
+
+    def g(dx: float, gap: float, size: float, outside: float) -> float:
+        return 1 / (1 + math.exp(-dx / (pp.side_scale_sizes * size))) * \
+            (0.5 + 0.5 * math.exp(-gap / (pp.beside_gap_sizes * size))) * outside
+
+    # the half-out sponge (centre x 140): against the bowl (centre 90, size 100, touching,
+    # half of the sponge outside it) and against the other sponge (centre 90, size sqrt(40 x
+    # 60), 10 px apart, all of it outside), weighted 1/1.02 and 0.02/1.02
+    lik = g(50.0, 0.0, 100.0, 0.5) / 1.02 + g(50.0, 10.0, math.sqrt(2400.0), 1.0) * 0.02 / 1.02
+    assert ll[2] == pytest.approx(math.log(pp.spatial_floor + (1 - pp.spatial_floor) * lik))
+    assert ll[2] - ll[1] > 2.5
+    # "the sponge nearest the bowl": the one in it is nearest (gap 0), as near as one touching
+    near = spatial_loglik("beside", "bowl", [bowl, inside, half], 10, pp)
+    assert near[1] == pytest.approx(near[2]) and near[1] > math.log(0.95)
+
+
 @pytest.mark.parametrize("text, attr", [("Point to the box furthest from me", "far"),
                                         ("Give me the cup closest to me", "near"),
                                         ("Hand me the cup nearest to me", "near")])

@@ -240,9 +240,9 @@ def _params() -> ParticleParams:
     "2 cups, 1 swap", "3 cups, 1 swap",
     # the two-swap games enumerate 450-1000 hypotheses a frame in Python: about a minute
     pytest.param("2 cups, 2 swaps", marks=pytest.mark.slow),
-    # measured TV 0.026-0.033 over seeds 0-2 at 4,096 particles: the 0.02 target is not reached
-    pytest.param("3 cups, 2 swaps", marks=[pytest.mark.slow, pytest.mark.xfail(
-        reason="TV 0.026-0.033 at the default 4,096 particles (target 0.02)", strict=False)])])
+    # TV 0.0135 on average over generator seeds 0-7 at the default 8,192 particles (0.026 at
+    # 4,096); this test's seed 0 gives 0.0136
+    pytest.param("3 cups, 2 swaps", marks=pytest.mark.slow)])
 def test_particle_posterior_matches_exact_enumeration(name: str) -> None:
     n_cups, swaps = GAMES[name]
     start, dets, end = shell_game(n_cups, swaps, np.random.default_rng(3))
