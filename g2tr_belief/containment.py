@@ -192,12 +192,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             if margin < p.border_margin_sizes * size:
                 logw[GONE] = math.log(p.p_gone_at_border)
         # the most of `last` under each other track's box, over a few frames after it vanished
-        # (all tracks at once: the same overlap_fraction arithmetic, overlap_fractions)
-        best_all = np.zeros(len(tracks))
-        for f in range(t0, t0 + win + 1, max(1, win // 4)):
-            ob, has = seen.boxes_at(f)
-            ok = has & seen.seen_near(f, 2 * win)
-            best_all = np.maximum(best_all, np.where(ok, overlap_fractions(last, ob), 0.0))
+        best_all = _most_under(seen, last, t0, t0 + win, win)
         for i, other in enumerate(tracks):
             if other.id == tv.id or other.n_seen == 0 or other.first_seen > t0 + win:
                 continue
@@ -213,8 +208,8 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             if t0 - win <= f <= end:
                 k = _occluder_track(tracks, tv.id, f, box, p.occluder_min_overlap)
                 if k is not None and k not in logw:
-                    other = next(o for o in tracks if o.id == k)
-                    if _touched(other, last, t0 - win, end, win) < p.occluder_named_touch:
+                    i, other = next((i, o) for i, o in enumerate(tracks) if o.id == k)
+                    if _most_under(seen, last, t0 - win, end, win)[i] < p.occluder_named_touch:
                         continue
                     logw[k] = math.log(p.occluder_named_overlap * _container_weight(other, p)
                                        * p_real(other, p.real_scale))
@@ -276,14 +271,16 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
     return out
 
 
-def _touched(other: TrackView, last: NDArray[np.float64], f0: int, f1: int, win: int) -> float:
-    """The largest share of ``last`` that ``other``'s box covered at a frame of ``[f0, f1]``
-    where ``other`` was seen nearby (stepped by a quarter of ``win``)."""
-    best = 0.0
+def _most_under(seen: SeenBoxes, last: NDArray[np.float64], f0: int, f1: int,
+                win: int) -> NDArray[np.float64]:
+    """The most of ``last`` under each track's box (n,), over the frames of ``[f0, f1]`` a
+    quarter of ``win`` apart where that track was seen within ``2 win`` (all tracks at once:
+    the same arithmetic as :func:`overlap_fraction`, :func:`overlap_fractions`)."""
+    best = np.zeros(len(seen.views))
     for f in range(max(f0, 0), f1 + 1, max(1, win // 4)):
-        ob = other.box_at(f)
-        if ob is not None and other.seen_near(f, 2 * win):
-            best = max(best, overlap_fraction(last, ob))
+        ob, has = seen.boxes_at(f)
+        ok = has & seen.seen_near(f, 2 * win)
+        best = np.maximum(best, np.where(ok, overlap_fractions(last, ob), 0.0))
     return best
 
 

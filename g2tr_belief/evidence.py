@@ -55,8 +55,10 @@ class EvidenceState:
 
 #: A class question about what hid an object (G2TR's re-prompt: "Where did the ball go? Give
 #: the object that partially or completely hid the ball ..."): its answer names the occluder.
-_OCCLUDER_QUESTION = re.compile(r"\bwhere did\b.*\bgo\b|\b(hid|hide|hides|hidden|hiding|"
-                                r"occlud\w*|covered|covering)\b", re.IGNORECASE)
+#: Only the re-prompt's own wording: the class question quotes the instruction, which may well
+#: say "covered" or "hidden" ("INTERACTION: cover OBJECT: cup (the cup I covered ...)").
+_OCCLUDER_QUESTION = re.compile(r"^\s*where did\b.*\bgo\b|\bobject that (partially or "
+                                r"completely )?hid\b", re.IGNORECASE)
 
 
 def about_occluder(rec: ClassAnswer) -> bool:

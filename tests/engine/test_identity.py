@@ -200,6 +200,11 @@ def test_a_class_answer_naming_the_occluder_is_no_evidence_of_the_asked_object()
                               label="ball", extra={"step": "class"})
     assert [about_occluder(r) for r in (asked, hid, marked, hidden_word)] == \
         [False, True, True, False]
+    # the class question quotes the instruction, whatever words it uses; unmarked, it counts
+    quoting = ClassAnswer(source="gpt-4o", question="INTERACTION: cover OBJECT: cup (Give me the "
+                          "cup I covered the hidden ball with). Return that object in 1 word.",
+                          label="cup")
+    assert not about_occluder(quoting)
     st = EvidenceStore()
     for r in (asked, hid, marked, hidden_word):
         st.add(r)

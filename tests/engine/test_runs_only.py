@@ -117,18 +117,26 @@ def test_a_run_that_lost_it_hardens_the_hand_over(make_view) -> None:
                          run_losses=[(15, 20, np.array([400.0, 400.0, 440.0, 440.0]))]) == {}
 
 
-def test_an_occluder_answer_names_a_holder_the_geometry_missed(make_view) -> None:
+def _sponge_lost_beside(make_view, box, cls: str, occluder_frame: int = 16):
+    """A sponge (at CUP) seen on frames 0..15 of 0..40 and lost by a run, no detector stream,
+    beside a ``cls`` track standing at ``box`` (or with these per-frame boxes): its holder
+    beliefs without and with an occluder answer naming that track's box at ``occluder_frame``."""
     frames = np.arange(0, 41)
     sponge = make_view(1, frames, CUP, seen=frames <= 15, classes={"sponge": 1.0})
-    # a cup up and to the left: a quarter of the sponge under it (below min_overlap 0.3)
-    cup_box = [80.0, 80.0, 120.0, 120.0]
-    cup = make_view(2, frames, cup_box, classes={"cup": 1.0})
-    loss = [(15, 20, np.array(CUP))]
+    other = make_view(2, frames, box, classes={cls: 1.0})
+    named = np.asarray(box, dtype=np.float64)
+    named = named[occluder_frame] if named.ndim == 2 else named
+    kw = {"end_frame": 40, "run_losses": [(15, 20, np.array(CUP))]}
     none = np.zeros(0, dtype=np.int64)
-    plain = infer_holders([sponge, cup], none, FPS, end_frame=40, run_losses=loss)[1]
+    plain = infer_holders([sponge, other], none, FPS, **kw)[1]
+    hb = infer_holders([sponge, other], none, FPS, occluders=[(occluder_frame, named)], **kw)[1]
+    return plain, hb
+
+
+def test_an_occluder_answer_names_a_holder_the_geometry_missed(make_view) -> None:
+    # a cup up and to the left: a quarter of the sponge under it (below min_overlap 0.3)
+    plain, hb = _sponge_lost_beside(make_view, [80.0, 80.0, 120.0, 120.0], "cup")
     assert {h.holder for h in plain.hypotheses} == {IN_PLACE, GONE}
-    hb = infer_holders([sponge, cup], none, FPS, end_frame=40, run_losses=loss,
-                       occluders=[(16, np.array(cup_box))])[1]
     p = ContainmentParams()
     p_real = 1 - math.exp(-41 / 3)
     held = p.occluder_named_overlap * p.container_weight * p_real
@@ -145,23 +153,14 @@ def test_an_occluder_answer_naming_a_holder_that_never_came_near_says_nothing(ma
     # "what hid it?" is asked of an object merely missed too, and the VLM then names some
     # container; one that never covered any of the place the object was last seen (a box 200 px
     # away, all along) could not have hidden it there, and does not become a hypothesis
-    frames = np.arange(0, 41)
-    sponge = make_view(1, frames, CUP, seen=frames <= 15, classes={"sponge": 1.0})
     far_box = [300.0, 80.0, 340.0, 120.0]
-    box = make_view(2, frames, far_box, classes={"box": 1.0})
-    loss = [(15, 20, np.array(CUP))]
-    none = np.zeros(0, dtype=np.int64)
-    plain = infer_holders([sponge, box], none, FPS, end_frame=40, run_losses=loss)[1]
-    hb = infer_holders([sponge, box], none, FPS, end_frame=40, run_losses=loss,
-                       occluders=[(16, np.array(far_box))])[1]
+    plain, hb = _sponge_lost_beside(make_view, far_box, "box")
     assert {h.holder for h in hb.hypotheses} == {IN_PLACE, GONE}
     assert hb.hypotheses == plain.hypotheses and hb.log_evidence == plain.log_evidence
     # the same box over 8 % of it at one frame of the window (32 x 4 px of 40 x 40) is a
     # hypothesis again
-    boxes = np.array([[92.0, 80.0, 132.0, 104.0] if f == 17 else far_box for f in frames])
-    near = make_view(2, frames, boxes, classes={"box": 1.0})
-    hb2 = infer_holders([sponge, near], none, FPS, end_frame=40, run_losses=loss,
-                        occluders=[(17, boxes[17])])[1]
+    boxes = np.array([[92.0, 80.0, 132.0, 104.0] if f == 17 else far_box for f in range(41)])
+    _, hb2 = _sponge_lost_beside(make_view, boxes, "box", occluder_frame=17)
     assert 2 in {h.holder for h in hb2.hypotheses}
 
 
