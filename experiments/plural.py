@@ -117,6 +117,7 @@ def evaluate(truths: Sequence[Any], seeds: int, parser: str = "rules",
                          scene=ti, seed=s)
                 rows.append(r)
         out[src] = _summary(rows)
+        out[src]["rows"] = rows
     return out
 
 
@@ -153,12 +154,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--parser", choices=("rules", "embed"), default="rules")
     ap.add_argument("--sources", default="simulated,oracle")
     ap.add_argument("--out", default=None, help="write the JSON here too")
+    ap.add_argument("--rows", default=None, help="write every answer's row (JSON) here")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     truths = plural_truths(args.pairs, args.corpus_seed)
     res: dict[str, Any] = {"pairs": args.pairs, "seeds": args.seeds,
                            "corpus_seed": args.corpus_seed, "parser": args.parser}
     res.update(evaluate(truths, args.seeds, args.parser, args.sources.split(",")))
+    rows = {src: res[src].pop("rows") for src in args.sources.split(",")}
+    if args.rows:
+        Path(args.rows).write_text(json.dumps(rows) + "\n", encoding="utf-8")
     res["runtime_s"] = round(time.perf_counter() - t0, 1)
     res["command"] = "python -m experiments.plural " + " ".join(
         sys.argv[1:] if argv is None else argv)

@@ -38,13 +38,17 @@ already beside its receiver pours without a trip: a tilt wherever a track stood 
 towards an object beside it is a pour of odds ``odds(event_prior) * tilt_seen / tilt_other *
 time_lr``. An appearance of a track where it was seen before (a hand hid it) is no event.
 
-The answer set is the most probable set under independent membership: for ``count == "all"``
-every track with ``m_j > 0.5`` (the single most probable one when none is: the request presumes
-one), with ``p(set) = prod_{j in S} m_j prod_{j not in S} (1 - m_j)`` (divided by
-``1 - prod_j (1 - m_j)`` when the empty set was ruled out): the probability that the wanted objects
-are exactly these. For a count ``k`` the ``k`` most probable tracks, with ``p(set)`` the
-probability that they are exactly the members given that there are ``k``:
-``prod_S m prod_{not S} (1 - m) / e_k``, ``e_k`` the sum of that product over all sets of ``k``.
+The answer set is the most probable set under independent membership and a prior over how
+many members there are. For ``count == "all"`` the set ``S`` has probability
+``p(S) = w(|S|) prod_{j in S} m_j prod_{j not in S} (1 - m_j) / sum_n w(n) e_n``, ``e_n`` the
+probability that exactly ``n`` tracks are members (a dynamic programme over the tracks) and
+``w`` the count's prior weight (:func:`count_weights`): none is ruled out (the request presumes
+one), one member weighs ``single_weight`` (a plural presumes several: a person asking for one
+object says "the cup"), two or more weigh 1. The most probable set of ``n`` members is the
+``n`` most probable tracks; the answer is the best of these over ``n``, and its ``p`` is the
+probability that the wanted objects are exactly these, the count marginalised. For a count
+``k`` the ``k`` most probable tracks, with ``p(set)`` the probability that they are exactly the
+members given that there are ``k``: ``prod_S m prod_{not S} (1 - m) / e_k``.
 Tracks that are fragments of one object (seen frames apart, answer boxes coinciding) are one
 member, with ``m = 1 - prod (1 - m_fragment)``. Each member's box is its most probable carrier's
 box at the answer frame (containment: a ball in the box answers with the box's box).
@@ -89,7 +93,7 @@ class PluralParams:
     other_shape: float = 0.5  # likelihood of a segment's shape under another action (table 'mid')
     unknown: float = 0.5  # fit of a word to a track with no evidence for or against it
     partner_floor: float = 0.05  # least partner fit (the partner misread)
-    threshold: float = 0.5  # membership above this is in the "all" set (the MAP under independence)
+    single_weight: float = 0.05  # prior weight of one member for "all" (two or more: 1), assumed
     same_object_frames: int = 2  # fragments of one object share at most this many seen frames
     beside_sizes: float = 0.4  # gap, in the mover's sizes, at which it stands beside another
     dwell_s: float = 1.0  # s: dwell beside an object that makes a stop there likely (1 - 1/e)
@@ -106,7 +110,7 @@ class PluralParams:
     same_place_iou: float = 0.7  # an appearance where the track was seen before: not an arrival
 
     def __post_init__(self) -> None:
-        for name in ("event_prior", "other_shape", "unknown", "partner_floor", "threshold",
+        for name in ("event_prior", "other_shape", "unknown", "partner_floor", "single_weight",
                      "lean_miss", "tilt_seen", "tilt_other"):
             v = getattr(self, name)
             if not 0.0 < v < 1.0:
@@ -669,15 +673,32 @@ def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ..
     return {g[0]: (1.0 - math.prod(1.0 - m[k] for k in g), g) for g in groups}
 
 
+def _count_distribution(ps: Sequence[float]) -> NDArray[np.float64]:
+    """``e_n`` for ``n = 0 .. len(ps)``: the probability that exactly ``n`` of independent
+    events with probabilities ``ps`` happen (a dynamic programme over the events)."""
+    e = np.zeros(len(ps) + 1)
+    e[0] = 1.0
+    for i, p in enumerate(ps):
+        e[1:i + 2] = e[1:i + 2] * (1.0 - p) + e[:i + 1] * p
+        e[0] *= 1.0 - p
+    return e
+
+
 def _exactly_k(ps: Sequence[float], k: int) -> float:
     """``e_k``: the probability that exactly ``k`` of independent events with probabilities
-    ``ps`` happen (a dynamic programme over the events)."""
-    e = np.zeros(k + 1)
-    e[0] = 1.0
-    for p in ps:
-        e[1:] = e[1:] * (1.0 - p) + e[:-1] * p
-        e[0] *= 1.0 - p
-    return float(e[k])
+    ``ps`` happen (:func:`_count_distribution`)."""
+    return float(_count_distribution(ps)[k]) if 0 <= k <= len(ps) else 0.0
+
+
+def count_weights(n: int, pp: PluralParams) -> NDArray[np.float64]:
+    """The prior weight of ``0 .. n`` members for a request of every object that fits
+    (``"all"``): none is ruled out (the request presumes one), one has ``single_weight`` (a
+    plural presumes several: a person asking for one says "the cup"), two or more weigh 1."""
+    w = np.ones(n + 1)
+    w[0] = 0.0
+    if n >= 1:
+        w[1] = pp.single_weight
+    return w
 
 
 def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackView],
@@ -701,21 +722,22 @@ def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackV
                                             float(cb[3]))
     merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou)
     ranked = sorted(merged, key=lambda k: -merged[k][0])
-    ps = {k: min(max(merged[k][0], 0.0), 1.0) for k in ranked}
+    ps = [min(max(merged[k][0], 0.0), 1.0) for k in ranked]
+    e = _count_distribution(ps)
+    # joint[n]: p(the n most probable are the members and no other), under independence
+    joint = np.array([math.prod(ps[:n]) * math.prod(1.0 - x for x in ps[n:])
+                      for n in range(len(ps) + 1)])
     if count == ALL:
-        chosen = [k for k in ranked if ps[k] > pp.threshold] or ranked[:1]
+        w = count_weights(len(ps), pp)
+        n = int(np.argmax(w * joint)) if (w * joint).max() > 0 else min(1, len(ps))
+        z = float(w @ e)
+        p_set = float(w[n] * joint[n]) / z if z > 0 else 0.0
     else:
-        chosen = ranked[:int(count)]
-    inside = set(chosen)
-    joint = math.prod(ps[k] if k in inside else 1.0 - ps[k] for k in ranked)
-    if count == ALL:
-        nonempty = 1.0 - math.prod(1.0 - ps[k] for k in ranked)
-        forced = not any(ps[k] > pp.threshold for k in ranked)
-        p_set = joint / nonempty if forced and nonempty > 0 else joint
-    else:
-        ek = _exactly_k([ps[k] for k in ranked], len(chosen))
-        p_set = joint / ek if ek > 0 else 0.0
-    members = tuple(Member(id=f"t{k}", p=ps[k], box=boxes[k],
+        n = min(int(count), len(ps))
+        p_set = float(joint[n] / e[n]) if e[n] > 0 else 0.0
+    chosen = ranked[:n]
+    psd = dict(zip(ranked, ps, strict=True))
+    members = tuple(Member(id=f"t{k}", p=psd[k], box=boxes[k],
                            carrier=None if carriers[k] == GONE else f"t{carriers[k]}")
                     for k in chosen)
     return AnswerSet(count=count, members=members, p=float(min(p_set, 1.0)),

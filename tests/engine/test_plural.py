@@ -11,7 +11,7 @@ from g2tr_belief import Belief
 from g2tr_belief.interaction import verb_likelihood
 from g2tr_belief.likelihoods import EventTimeCard
 from g2tr_belief.observations import Detections, EventTime, ObservationLog, VideoInfo
-from g2tr_belief.plural import PluralParams, _exactly_k, time_lr
+from g2tr_belief.plural import PluralParams, _exactly_k, answer_set, time_lr
 from g2tr_belief.posterior import PosteriorParams
 from g2tr_belief.query import ALL, Query, parse_count, parse_instruction
 
@@ -72,6 +72,21 @@ def test_count_is_validated_and_changes_the_temporal_question():
 # ------------------------------------------------------------------------------------------
 # The model's pieces
 # ------------------------------------------------------------------------------------------
+def brute_set_p(m: dict[int, float], inside: set[int], pp: PluralParams | None = None) -> float:
+    """p(the members are exactly ``inside``) for "all", every subset enumerated: weight
+    ``single_weight`` for one member, 0 for none, 1 for more."""
+    w1 = (pp or PluralParams()).single_weight
+    ks = sorted(m)
+
+    def score(sub: set[int]) -> float:
+        w = 0.0 if not sub else w1 if len(sub) == 1 else 1.0
+        return w * math.prod(m[k] if k in sub else 1 - m[k] for k in ks)
+
+    z = sum(score({k for k, bit in zip(ks, bits, strict=True) if bit})
+            for bits in itertools.product((0, 1), repeat=len(ks)))
+    return score(inside) / z
+
+
 def test_exactly_k_equals_enumeration():
     ps = [0.9, 0.2, 0.65, 0.5]
     for k in range(5):
@@ -149,10 +164,9 @@ def test_answer_set_of_a_hand_built_log():
     assert sorted(boxes) == [[70.0, 270.0, 130.0, 330.0], [470.0, 270.0, 530.0, 330.0]]
     m = expected_membership(b, post.query)
     assert s.membership == pytest.approx(m, rel=1e-12)
-    # p(set) = prod over members m_j * prod over the rest (1 - m_j)
+    # p(set) = w(|S|) prod_S m_j prod_rest (1 - m_j) over that sum for every set (enumerated)
     inside = {int(x.id[1:]) for x in s.members}
-    assert s.p == pytest.approx(math.prod(v if k in inside else 1 - v for k, v in m.items()),
-                                rel=1e-12)
+    assert s.p == pytest.approx(brute_set_p(m, inside), rel=1e-12)
     d = post.to_dict()
     assert d["answers"] == [x.to_dict() for x in s.members]
     assert d["box"] == list(s.members[0].box) and d["p"] == s.members[0].p
@@ -177,8 +191,16 @@ def test_a_missed_time_answer_costs_one_minus_recall_not_more():
     m = post.answer_set.membership
     assert m == pytest.approx(expected_membership(b, post.query), rel=1e-12)
     right = max((k for k in m if k != min(m, key=lambda k: m[k])), key=lambda k: -m[k])
-    assert 0.3 < m[right] < 0.5  # on shape and prior alone: not above the set's threshold
-    assert [x.id for x in post.answer_set.members] == [f"t{max(m, key=lambda k: m[k])}"]
+    assert 0.3 < m[right] < 0.5  # on shape and prior alone: below 1/2
+    # ... yet "all the cups" presumes two or more (one weighs single_weight): the two likeliest
+    top = sorted(m, key=lambda k: -m[k])[:2]
+    assert [x.id for x in post.answer_set.members] == [f"t{k}" for k in top]
+    assert post.answer_set.p == pytest.approx(brute_set_p(m, set(top)), rel=1e-12)
+    # a higher weight of one member (above m / (1 - m) of the second's odds) answers one
+    one = PluralParams(single_weight=0.99)
+    s1 = answer_set(ALL, m, b.track_views(), {}, 0, params=one)
+    assert [x.id for x in s1.members] == [f"t{top[0]}"]
+    assert s1.p == pytest.approx(brute_set_p(m, {top[0]}, one), rel=1e-12)
 
 
 def test_plural_by_class_alone_is_every_track_of_the_class():
