@@ -192,6 +192,9 @@ class FrameBoxes(Mapping[int, NDArray[np.float64]]):
         self._start: list[int] = [0]
         self._boxes = np.zeros((1024, 4))
         self._n = 0
+        # the frames and row starts again as arrays grown in chunks, for :meth:`flat`
+        self._frames_a = np.zeros(1024, dtype=np.int64)
+        self._start_a = np.zeros(1025, dtype=np.int64)
 
     def append(self, frame: int, boxes: NDArray[np.float64]) -> None:
         """Store ``boxes`` (M, 4) for ``frame``, later than every frame stored."""
@@ -205,6 +208,12 @@ class FrameBoxes(Mapping[int, NDArray[np.float64]]):
             self._boxes = grown
         self._boxes[self._n:e] = b
         self._n = e
+        k = len(self._frames)
+        if k == len(self._frames_a):
+            self._frames_a = np.concatenate([self._frames_a, np.zeros(k, dtype=np.int64)])
+            self._start_a = np.concatenate([self._start_a, np.zeros(k, dtype=np.int64)])
+        self._frames_a[k] = int(frame)
+        self._start_a[k + 1] = e
         self._frames.append(int(frame))
         self._start.append(e)
 
@@ -234,15 +243,45 @@ class FrameBoxes(Mapping[int, NDArray[np.float64]]):
     def flat(self, frames: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
         """Every box at ``frames`` (increasing) in one array (K, 4), and the index in ``frames``
         of each box's frame (K,): the frames' boxes in order, frames without any left out."""
-        if len(frames) == len(self._frames) and np.array_equal(frames, self._frames):
-            counts = np.diff(np.asarray(self._start, dtype=np.int64))
+        if len(frames) == len(self._frames) and np.array_equal(frames,
+                                                               self._frames_a[: len(frames)]):
+            counts = np.diff(self._start_a[: len(frames) + 1])
             idx = np.repeat(np.arange(len(frames), dtype=np.int64), counts)
             flat = self._boxes[: self._n]
             flat.flags.writeable = False
             return flat, idx
-        got = [(i, self[f]) for i, f in enumerate(frames.tolist()) if f in self]
-        got = [(i, b) for i, b in got if len(b)]
-        if not got:
-            return np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
-        idx = np.repeat(np.array([i for i, _ in got], dtype=np.int64), [len(b) for _, b in got])
-        return np.concatenate([b for _, b in got]), idx
+        k = len(self._frames)
+        fr, st = self._frames_a[:k], self._start_a[: k + 1]
+        q = np.asarray(frames, dtype=np.int64)
+        at = np.minimum(np.searchsorted(fr, q), max(k - 1, 0))
+        ok = (at < k) & (fr[at] == q) if k else np.zeros(len(q), dtype=bool)
+        pos = np.flatnonzero(ok)
+        lo, hi = st[at[pos]], st[at[pos] + 1]
+        rows = _ranges(lo, hi)
+        idx = np.repeat(pos.astype(np.int64), hi - lo)
+        return self._boxes[rows], idx
+
+    def spans(self, frames: NDArray[np.int64]
+              ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+        """Every box stored (K, 4), read-only, and for each of ``frames`` the rows ``[lo, hi)``
+        of its boxes there (``lo == hi`` for a frame not stored)."""
+        k = len(self._frames)
+        fr, st = self._frames_a[:k], self._start_a[: k + 1]
+        q = np.asarray(frames, dtype=np.int64)
+        at = np.minimum(np.searchsorted(fr, q), max(k - 1, 0))
+        ok = (fr[at] == q) if k else np.zeros(len(q), dtype=bool)
+        lo = np.where(ok, st[at], 0)
+        hi = np.where(ok, st[np.minimum(at + 1, k)], 0)
+        flat = self._boxes[: self._n]
+        flat.flags.writeable = False
+        return flat, lo, hi
+
+
+def _ranges(lo: NDArray[np.int64], hi: NDArray[np.int64]) -> NDArray[np.int64]:
+    """``np.concatenate([np.arange(a, b) for a, b in zip(lo, hi)])`` without the loop."""
+    n = np.maximum(hi - lo, 0)
+    tot = int(n.sum())
+    if tot == 0:
+        return np.zeros(0, dtype=np.int64)
+    first = np.cumsum(n) - n  # where each range starts in the output
+    return np.arange(tot, dtype=np.int64) - np.repeat(first - lo, n)

@@ -19,8 +19,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import box_centre, box_size, iou_matrix
-from .history import SeenBoxes, TrackView
+from .geometry import box_centre, box_size
+from .history import FrameBoxes, TrackView, _ranges
 
 __all__ = ["StitchParams", "stitch_tracks", "merge_views", "split_jumps", "attach_orphans"]
 
@@ -265,72 +265,211 @@ def attach_orphans(views: Sequence[TrackView], frame_boxes: Mapping[int, NDArray
     ``attach_iou``); it joins a view unseen there, seen before and after it (within
     ``attach_window_s`` of one of those sightings), whose last seen box lies within
     ``attach_sizes`` of the view's median size (centre distance) and whose size is within
-    ``attach_size_ratio`` of it; the nearest such view takes it, and a view takes its orphans
-    only when at least ``attach_min`` of them lie within ``attach_window_s`` of each other (one
-    box beside an object missed once is more likely another object passing by)."""
+    ``attach_size_ratio`` of it; the nearest such view takes it (the first view of the list
+    among equally near ones), and a view takes its orphans only when at least ``attach_min``
+    of them lie within ``attach_window_s`` of each other (one box beside an object missed once
+    is more likely another object passing by).
+
+    Worked out for every such frame at once: the (frame, view) pairs, then the boxes of those
+    frames whose centre lies within reach of the view's (a sort by frame and centre), then
+    whether a view seen then has the few boxes some view would take."""
     p = params or StitchParams()
     if p.attach_sizes <= 0 or not views:
         return list(views)
     win = p.attach_window_s * fps
-    seen = SeenBoxes(views)
-    shape = [_centres_and_size(v) for v in views]
-    claims: dict[int, list[tuple[int, NDArray[np.float64]]]] = {}
-    # the frames each view was unseen at between two of its sightings, near one of them
+    # frames are whole numbers: a frame difference is within ``win`` when within its floor
+    w = math.floor(min(win, 2.0**40)) if not math.isnan(win) else -1
     step = np.asarray(stepped, dtype=np.int64)
-    gaps: dict[int, list[int]] = {}
+    if len(step) > 1 and not bool((np.diff(step) > 0).all()):
+        step = np.unique(step)
+    # 1. every frame a view was unseen at between two of its sightings and within ``win`` of
+    # one: the stepped frames strictly between two consecutive sightings a and b, within w
+    # after a or within w before b; with the view's last seen box there (that at a)
+    e_f, e_v, e_box, e_ref = [], [], [], []
     for i, v in enumerate(views):
         sf = v.seen_frames
         if len(sf) < 2:
             continue
-        inner = step[(step > sf[0]) & (step < sf[-1])]
-        g = inner[~np.isin(inner, sf)]
-        if not len(g):
+        k = np.flatnonzero(np.diff(sf) > 1)
+        if not len(k):
             continue
-        k = np.searchsorted(sf, g)
-        g = g[(g - sf[k - 1] <= win) | (sf[k] - g <= win)]
-        for f in g.tolist():
-            gaps.setdefault(f, []).append(i)
-    for f in sorted(gaps):
-        cand = gaps[f]
-        boxes = frame_boxes.get(f)
-        if boxes is None or not len(boxes):
+        a, b = sf[k], sf[k + 1]
+        lo = np.searchsorted(step, a, side="right")
+        hi = np.searchsorted(step, b, side="left")
+        e1 = np.clip(np.searchsorted(step, a + w, side="right"), lo, hi)
+        s2 = np.clip(np.searchsorted(step, b - w, side="left"), e1, hi)
+        rows = np.concatenate([_ranges(lo, e1), _ranges(s2, hi)])
+        if not len(rows):
             continue
-        at, _ = seen.boxes_at(f)
-        seen_now = seen.seen_near(f, 0)
-        bs = np.asarray(boxes, dtype=np.float64)
-        if seen_now.any():
-            # a box a view seen now has (IoU, box_iou's numbers) is no orphan: every box
-            # against every such view at once
-            taken = (iou_matrix(bs, at[seen_now]) >= p.attach_iou).any(axis=1)
-            bs = bs[~taken]
-        for b in bs:
-            c = box_centre(b[None])[0]
-            sz = math.sqrt(max(float((b[2] - b[0]) * (b[3] - b[1])), 1e-9))
-            best, best_d = None, math.inf
-            for i in cand:
-                ref = shape[i][1]
-                if abs(math.log(max(sz, 1e-6) / max(ref, 1e-6))) > math.log(p.attach_size_ratio):
-                    continue
-                d = float(np.hypot(*(c - box_centre(at[i][None])[0]))) / max(ref, 1e-6)
-                if d <= p.attach_sizes and d < best_d:
-                    best, best_d = i, d
-            if best is not None:
-                claims.setdefault(best, []).append((f, b))
+        kk = np.concatenate([np.repeat(k, e1 - lo), np.repeat(k, hi - s2)])
+        e_f.append(step[rows])
+        e_v.append(np.full(len(rows), i, dtype=np.int64))
+        e_box.append(v.seen_boxes[kk])
+        e_ref.append(np.full(len(rows), _median_size(v)))
+    if not e_f:
+        return list(views)
+    ef, ev = np.concatenate(e_f), np.concatenate(e_v)
+    ec, eref = box_centre(np.concatenate(e_box)), np.concatenate(e_ref)
+    # a centre or size that is not finite never gives a distance within reach
+    fin = np.isfinite(ec).all(axis=1) & np.isfinite(eref)
+    ef, ev, ec, eref = ef[fin], ev[fin], ec[fin], eref[fin]
+    # 2. each (frame, view) against the boxes measured at its frame whose centre's x lies
+    # within reach (a margin over the exact test below)
+    uf = np.unique(ef)
+    bx, lo_f, hi_f = _frame_rows(frame_boxes, uf)
+    er = np.searchsorted(uf, ef)
+    lo, hi = lo_f[er], hi_f[er]
+    n = hi - lo
+    pj = _ranges(lo, hi)
+    ref_c = np.maximum(eref, 1e-6)
+    reach = p.attach_sizes * ref_c * (1 + 1e-6) + 1e-3
+    dx = (bx[:, 0][pj] + bx[:, 2][pj]) / 2 - np.repeat(ec[:, 0], n)
+    within = np.flatnonzero(np.abs(dx) <= np.repeat(reach, n))
+    pe = np.repeat(np.arange(len(ef)), n)[within]
+    pj = pj[within]
+    # 3. the exact tests of each pair: distance in the view's sizes, then the size ratio
+    bc = box_centre(bx[pj])
+    d = np.hypot(bc[:, 0] - ec[pe, 0], bc[:, 1] - ec[pe, 1]) / ref_c[pe]
+    near = d <= p.attach_sizes
+    pe, pj, d = pe[near], pj[near], d[near]
+    bsz = np.sqrt(np.maximum((bx[pj, 2] - bx[pj, 0]) * (bx[pj, 3] - bx[pj, 1]), 1e-9))
+    ratio = np.abs(np.log(np.maximum(bsz, 1e-6) / ref_c[pe]))
+    lim = math.log(p.attach_size_ratio)
+    close = np.flatnonzero(np.abs(ratio - lim) <= 1e-9 * max(abs(lim), 1.0))
+    for m in close.tolist():  # at the threshold, the scalar log decides as it did
+        ratio[m] = abs(math.log(max(float(bsz[m]), 1e-6) / max(float(eref[pe[m]]), 1e-6)))
+    fits = ~(ratio > lim)
+    pe, pj, d = pe[fits], pj[fits], d[fits]
+    if not len(pj):
+        return list(views)
+    # the nearest view takes a box, the first in the list among equally near ones
+    srt = np.lexsort((ev[pe], d, pj))
+    pe, pj = pe[srt], pj[srt]
+    first = np.ones(len(pj), dtype=bool)
+    first[1:] = pj[1:] != pj[:-1]
+    cj, cv = pj[first], ev[pe[first]]  # claimed boxes (increasing) and the view taking each
+    # 4. a box a view seen at its frame has (IoU, iou_matrix's numbers) is no orphan
+    cf = ef[pe[first]]
+    taken = _taken(bx[cj], cf, views, p.attach_iou)
+    cj, cv, cf = cj[~taken], cv[~taken], cf[~taken]
+    # 5. a view takes its orphans that have attach_min of them within the window
     out = list(views)
-    for i, got in claims.items():
-        fr = np.array([f for f, _ in got], dtype=np.int64)
-        near = np.zeros(len(fr), dtype=bool)
-        for k in range(len(fr)):
-            near[k] = int(((np.abs(fr - fr[k]) <= win)).sum()) >= p.attach_min
-        if not near.any():
+    for i in np.unique(cv).tolist():
+        mine = cv == i
+        fr, bb = cf[mine], bx[cj[mine]]
+        cnt = np.searchsorted(fr, fr + w, side="right") - np.searchsorted(fr, fr - w, side="left")
+        keep_k = cnt >= p.attach_min
+        if not keep_k.any():
             continue
-        v = views[i]
-        add_f = fr[near]
-        add_b = np.stack([b for (_, b), n in zip(got, near, strict=True) if n])
-        keep = ~np.isin(v.frames, add_f)
-        frames = np.concatenate([v.frames[keep], add_f])
+        out[i] = _with_rows(views[i], fr[keep_k], bb[keep_k])
+    return out
+
+
+def _with_rows(v: TrackView, add_f: NDArray[np.int64], add_b: NDArray[np.float64]) -> TrackView:
+    """``v`` with seen rows ``add_b`` at frames ``add_f`` (non-decreasing) in place of its rows
+    at those frames: the rows left and the new ones in frame order, the new after the old at a
+    frame (a stable sort of the two, which for increasing frames is an insertion)."""
+    fv = v.frames
+    keep = np.ones(len(fv), dtype=bool)
+    keep[_ranges(np.searchsorted(fv, add_f, side="left"),
+                 np.searchsorted(fv, add_f, side="right"))] = False
+    if len(fv) > 1 and not bool((np.diff(fv) > 0).all()):  # not increasing: sort them
+        keep = ~np.isin(fv, add_f)
+        frames = np.concatenate([fv[keep], add_f])
         boxes = np.concatenate([v.boxes[keep], add_b])
         seen_rows = np.concatenate([v.seen[keep], np.ones(len(add_f), dtype=bool)])
         order = np.argsort(frames, kind="stable")
-        out[i] = replace(v, frames=frames[order], boxes=boxes[order], seen=seen_rows[order])
+        return replace(v, frames=frames[order], boxes=boxes[order], seen=seen_rows[order])
+    old_f = fv[keep]
+    at = np.searchsorted(old_f, add_f, side="right")
+    return replace(v, frames=np.insert(old_f, at, add_f),
+                   boxes=np.insert(v.boxes[keep], at, add_b, axis=0),
+                   seen=np.insert(v.seen[keep], at, True))
+
+
+def _median_size(v: TrackView) -> float:
+    """The seen boxes' median size (square root of area), px (:func:`_centres_and_size`'s)."""
+    return float(np.median(np.sqrt(np.prod(box_size(v.seen_boxes), axis=1))))
+
+
+def _taken(boxes: NDArray[np.float64], frames: NDArray[np.int64], views: Sequence[TrackView],
+           min_iou: float) -> NDArray[np.bool_]:
+    """Whether each box (N, 4), finite, at ``frames`` (N,) increasing, has IoU at least
+    ``min_iou`` with the box of some view seen at its frame (the last seen row there).
+
+    The views' seen rows at those frames are gathered frame by frame and sorted by their left
+    edge, so each box is measured only against the rows whose left edge lies within the widest
+    row's width before its own (a box that does not overlap has IoU 0)."""
+    out = np.zeros(len(boxes), dtype=bool)
+    if not len(boxes):
+        return out
+    uf, rank = np.unique(frames, return_inverse=True)
+    r_rank, r_box = [], []
+    for v in views:
+        sf = v.seen_frames
+        if not len(sf):
+            continue
+        at = np.searchsorted(sf, uf, side="right") - 1
+        m = np.flatnonzero((at >= 0) & (sf[np.maximum(at, 0)] == uf))
+        if len(m):
+            r_rank.append(m)
+            r_box.append(v.seen_boxes[at[m]])
+    if not r_rank:
+        return out
+    rr, rb = np.concatenate(r_rank), np.concatenate(r_box)
+    if min_iou <= 0:  # every IoU is at least 0: a box is taken when any view was seen then
+        out[np.isin(rank, rr)] = True
+        return out
+    # a row with a coordinate that is not finite has IoU 0 with a finite box (its area or
+    # the union is not finite, or not positive)
+    fin = np.isfinite(rb).all(axis=1)
+    rr, rb = rr[fin], rb[fin]
+    if not len(rr):
+        return out
+    wmax = float((rb[:, 2] - rb[:, 0]).max(initial=0.0))
+    xmin = min(float(rb[:, 0].min()), float(boxes[:, 0].min()) - wmax - 1.0)
+    xmax = max(float(rb[:, 0].max()), float(boxes[:, 2].max()) + 1.0)
+    span = 2.0 ** math.ceil(math.log2(xmax - xmin + 4.0))  # a frame's keys never reach the next
+    key = rr * span + (rb[:, 0] - xmin)
+    order = np.argsort(key, kind="stable")
+    key, rb = key[order], rb[order]
+    # rows overlapping a box have x1 < box x2 and x1 > box x1 - their width >= box x1 - wmax
+    lo = np.searchsorted(key, rank * span + (boxes[:, 0] - wmax - 1.0 - xmin), side="left")
+    hi = np.searchsorted(key, rank * span + (boxes[:, 2] + 1.0 - xmin), side="right")
+    n = np.maximum(hi - lo, 0)
+    pb = np.repeat(np.arange(len(boxes)), n)
+    pr = _ranges(lo, hi)
+    # and x2 > box x1, y1 < box y2, y2 > box y1 (with a margin: the IoU below decides)
+    ov = np.flatnonzero((rb[:, 2][pr] > np.repeat(boxes[:, 0] - 1.0, n))
+                        & (rb[:, 1][pr] < np.repeat(boxes[:, 3] + 1.0, n))
+                        & (rb[:, 3][pr] > np.repeat(boxes[:, 1] - 1.0, n)))
+    pb, pr = pb[ov], pr[ov]
+    hit = _iou_pairs(boxes[pb], rb[pr]) >= min_iou
+    out[pb[hit]] = True
+    return out
+
+
+def _frame_rows(frame_boxes: Mapping[int, NDArray[np.float64]], frames: NDArray[np.int64]
+                ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """Boxes (K, 4) and, for each of ``frames`` (increasing), the rows ``[lo, hi)`` of the
+    boxes measured then (:meth:`FrameBoxes.spans`, for any mapping)."""
+    if isinstance(frame_boxes, FrameBoxes):
+        return frame_boxes.spans(frames)
+    got = [np.asarray(b, dtype=np.float64).reshape(-1, 4) if b is not None else np.zeros((0, 4))
+           for b in map(frame_boxes.get, frames.tolist())]
+    n = np.array([len(b) for b in got], dtype=np.int64)
+    hi = np.cumsum(n)
+    return (np.concatenate(got) if got else np.zeros((0, 4))), hi - n, hi
+
+
+def _iou_pairs(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """IoU of each row of ``a`` (N, 4) with the same row of ``b`` (N, 4): the arithmetic of
+    :func:`~g2tr_belief.geometry.iou_matrix`, so the same numbers as its entries."""
+    iw = np.minimum(a[:, 2], b[:, 2]) - np.maximum(a[:, 0], b[:, 0])
+    ih = np.minimum(a[:, 3], b[:, 3]) - np.maximum(a[:, 1], b[:, 1])
+    inter = np.clip(iw, 0.0, None) * np.clip(ih, 0.0, None)
+    union = (a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]) + (b[:, 2] - b[:, 0]) * (
+        b[:, 3] - b[:, 1]) - inter
+    out = np.zeros_like(inter)
+    np.divide(inter, union, out=out, where=union > 0)
     return out
