@@ -203,8 +203,10 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
     for s, round_trip in pieces:
         s = _on_top(s, by_id, pp) if query.verb == "stack" else s
         tilting = query.verb in _TILTING
-        beside = _receivers(s, by_id, fps, pp, tilting) if query.role == "target" and \
-            s.partner_kind == "beside" and s.partners else None
+        # (no sighting of the mover stood beside anything, a hand hiding it all the way: the
+        # segment's own partners, read from its path, are what is left)
+        beside = _receivers(s, by_id, fps, pp, tilting) or None if query.role == "target" \
+            and s.partner_kind == "beside" and s.partners else None
         # the mover's own tilt at its stops, for the asked mover ("the cups I poured from")
         own = 1.0
         if tilting and beside is None and s.kind == "move":
