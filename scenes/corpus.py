@@ -925,6 +925,17 @@ def _pour_clear(g: _Gen, a: dict[str, Any]) -> bool:
                if x["id"] not in (o, t) and g.free(x["id"]))
 
 
+def _moved_clear(g: _Gen, a: dict[str, Any]) -> bool:
+    """Whether an action that takes an object somewhere (``to``: move, push, pick_place, drop)
+    takes it clear of where it stood: :meth:`_Gen.spot` keeps the new place clear of every
+    other object but not of the mover's own old box, so "a cup I moved to a new spot" could be
+    shifted by a quarter of its size, which the scene shows as a nudge in place."""
+    if "to" not in a or a["verb"] not in _MOVE_FAMILY:
+        return True
+    size = g.size(a["object"])
+    return not _overlap(_box(a["to"], size), _box(g.where(a["object"]), size))
+
+
 def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None:
     """A scene whose actions repeat one verb on two or three objects (the members of a plural
     request), with objects of their class left alone and up to two other actions. The other
@@ -986,7 +997,7 @@ def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None
                 if (verb, a["verb"]) in (("put_in", "take_out"), ("cover", "uncover")):
                     return False  # an object of another class put in and taken out again is
                     # one of "everything I put in the box", no longer in it
-                if not _pour_clear(g, a):
+                if not (_pour_clear(g, a) and _moved_clear(g, a)):
                     return False
                 return not (same and (verb is None or a["verb"] == verb))
             a = _forced(g, str(rng.choice(verbs)), other_ok, tries=20)
@@ -995,7 +1006,7 @@ def _plural_scene(rng: np.random.Generator, index: int) -> dict[str, Any] | None
         elif v is not None and todo:
             def member_ok(a: dict[str, Any]) -> bool:
                 who = a.get("target") if role_of == "target" else a["object"]
-                return who == todo[0] and _pour_clear(g, a)
+                return who == todo[0] and _pour_clear(g, a) and _moved_clear(g, a)
             a = _forced(g, v, member_ok)
             if a is None:
                 return None

@@ -96,3 +96,33 @@ def test_plural_pours_stand_clear_of_other_objects():
                 ob = w.boxes[f, k]
                 assert not (b[0] < ob[2] and ob[0] < b[2] and b[1] < ob[3] and ob[1] < b[3]), \
                     (s["name"], a, w.ids[k])
+
+
+def test_a_move_to_a_spot_overlapping_the_old_one_is_refused():
+    from scenes.corpus import _Gen, _moved_clear
+
+    g = _Gen(np.random.default_rng(0))
+    g.objects = [{"id": "cup_a", "class": "cup", "size": [60, 60]}]
+    g.pos = {"cup_a": (100.0, 100.0)}
+    # the cup's box is 70..130: a spot 30 px on overlaps it, one 61 px on does not
+    assert not _moved_clear(g, {"verb": "move", "object": "cup_a", "to": [130, 100]})
+    assert _moved_clear(g, {"verb": "drop", "object": "cup_a", "to": [161, 100]})
+    assert _moved_clear(g, {"verb": "pour", "object": "cup_a", "target": "cup_b"})
+
+
+def test_plural_moves_end_clear_of_where_the_object_stood():
+    # in the simulated world every move, push, pick_place and drop ends with the object's box
+    # clear of its box before (before the check: this corpus's scene 8 moved cloth_b onto part
+    # of its old place; in the 150 scenes of seed 3, scene 149 moved medicine_b by 11 px, a
+    # quarter of its size, and scene 90 dropped cloth_c 14 px from where it lay)
+    for s in generate_plural(30, np.random.default_rng(3)):
+        w = scenes.simulate(load_script(s))
+        for a in s["actions"]:
+            if a["verb"] not in ("move", "push", "pick_place", "drop"):
+                continue
+            o = w.ids.index(a["object"])
+            f0 = max(int(round(a["start"] * s["fps"])) - 1, 0)
+            f1 = min(int(round(a["end"] * s["fps"])) + 1, len(w.boxes) - 1)
+            b0, b1 = w.boxes[f0, o], w.boxes[f1, o]
+            assert not (b0[0] < b1[2] and b1[0] < b0[2] and b0[1] < b1[3] and b1[1] < b0[3]), \
+                (s["name"], a)
