@@ -489,7 +489,9 @@ def _clause_verb(head: Any, doc: Any) -> Any | None:
     # "the thing I cleaned the table with" parsed with the relative clause hung on the root
     if root is not None and root.lemma_.lower() in _REQUEST_VERBS:
         for c in root.children:
-            if c.dep_ in ("ccomp", "advcl", "relcl", "conj") and c.pos_ == "VERB" and \
+            # ("take everything I let fall onto the table": "let" read as an auxiliary, the
+            # clause hung on the root unlabelled, "dep")
+            if c.dep_ in ("ccomp", "advcl", "relcl", "conj", "dep") and c.pos_ == "VERB" and \
                     c.i > head.i and c.lemma_.lower() not in _REQUEST_VERBS:
                 return c
     return None

@@ -26,6 +26,8 @@ CASES = [
     # rules know no "let fall")
     ("Point to all of the cubes I let fall onto the table", ALL, "drop", "object", "cube"),
     ("Show me both of the cloths I let fall onto the table", 2, "drop", "object", "cloth"),
+    # "let" read as an auxiliary and the clause hung on the root unlabelled ("dep"): still read
+    ("Take everything I let fall onto the table, please", ALL, "drop", "object", None),
 ]
 
 
