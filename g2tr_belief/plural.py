@@ -654,12 +654,27 @@ def lean(tv: TrackView, first: int, last: int, rest_wh: NDArray[np.float64],
 
 
 def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ...] | None],
-                     by_id: Mapping[int, TrackView], pp: PluralParams, same_iou: float
-                     ) -> dict[int, tuple[float, list[int]]]:
+                     by_id: Mapping[int, TrackView], pp: PluralParams, same_iou: float,
+                     held: frozenset[int] = frozenset()) -> dict[int, tuple[float, list[int]]]:
     """Fragments of one object as one: tracks whose answer boxes coincide and whose seen frames
-    (almost) never coincide. Representative id -> (merged membership, its tracks)."""
+    (almost) never coincide. Two tracks both ``held`` (answered by a holder's box: two balls in
+    one box answer with the same box) are fragments only when one's sightings end before the
+    other's begin (up to ``same_object_frames``): two balls carried in turn into the box are
+    seen apart but in spans that interleave. Representative id -> (merged membership, its
+    tracks)."""
     order = sorted(m, key=lambda k: -m[k])
     groups: list[list[int]] = []
+
+    def span(k: int) -> tuple[int, int]:
+        fr = np.asarray(by_id[k].seen_frames)
+        return (int(fr.min()), int(fr.max())) if len(fr) else (0, -1)
+
+    def apart(k: int, x: int) -> bool:
+        if k not in held or x not in held:
+            return True
+        (a0, a1), (b0, b1) = span(k), span(x)
+        return min(a1, b1) - max(a0, b0) < pp.same_object_frames
+
     for k in order:
         for g in groups:
             b0, bk = boxes.get(g[0]), boxes.get(k)
@@ -667,7 +682,7 @@ def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ..
                 continue
             seen_k = set(np.asarray(by_id[k].seen_frames).tolist())
             if all(len(seen_k & set(np.asarray(by_id[x].seen_frames).tolist()))
-                   <= pp.same_object_frames for x in g):
+                   <= pp.same_object_frames and apart(k, x) for x in g):
                 g.append(k)
                 break
         else:
@@ -722,7 +737,8 @@ def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackV
         cb = by_id[c].box_at(frame) if isinstance(c, int) and c in by_id else None
         boxes[k] = None if cb is None else (float(cb[0]), float(cb[1]), float(cb[2]),
                                             float(cb[3]))
-    merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou)
+    held = frozenset(k for k, c in carriers.items() if c != k)
+    merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou, held)
     ranked = sorted(merged, key=lambda k: -merged[k][0])
     ps = [min(max(merged[k][0], 0.0), 1.0) for k in ranked]
     e = _count_distribution(ps)

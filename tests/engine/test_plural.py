@@ -11,7 +11,8 @@ from g2tr_belief import Belief
 from g2tr_belief.interaction import verb_likelihood
 from g2tr_belief.likelihoods import EventTimeCard
 from g2tr_belief.observations import Detections, EventTime, ObservationLog, VideoInfo
-from g2tr_belief.plural import PluralParams, _exactly_k, answer_set, time_lr
+from g2tr_belief.history import TrackView
+from g2tr_belief.plural import PluralParams, _exactly_k, _merge_fragments, answer_set, time_lr
 from g2tr_belief.posterior import PosteriorParams
 from g2tr_belief.query import ALL, Query, parse_count, parse_instruction
 
@@ -209,3 +210,28 @@ def test_plural_by_class_alone_is_every_track_of_the_class():
     assert [x.p for x in s.members] == [1.0, 1.0, 1.0] and s.p == 1.0
     # no track was ever called a ball: the one the request presumes has membership 0
     assert b.posterior("Give me all the balls").answer_set.members[0].p == 0.0
+
+
+def _view(k: int, frames: list[int]) -> TrackView:
+    fr = np.array(frames, dtype=np.int64)
+    return TrackView(id=k, frames=fr, boxes=np.tile([10.0, 10.0, 30.0, 30.0], (len(fr), 1)),
+                     seen=np.ones(len(fr), dtype=bool))
+
+
+def test_two_held_tracks_seen_in_interleaved_spans_are_two_members():
+    # two balls carried in turn into one box answer with the box's box and are never seen at
+    # the same frame; their spans interleave (0-50 and 18-24): two objects, not fragments
+    m = {0: 0.8, 1: 0.7}
+    box = (100.0, 100.0, 200.0, 200.0)
+    by_id = {0: _view(0, list(range(0, 51, 6))), 1: _view(1, [18, 21, 24])}
+    pp = PluralParams()
+    two = _merge_fragments(m, {0: box, 1: box}, by_id, pp, 0.9, frozenset({0, 1}))
+    assert {k: g for k, (_, g) in two.items()} == {0: [0], 1: [1]}
+    # seen one after the other (0-20, then 24-50): one object's fragments, one member
+    by_id = {0: _view(0, list(range(0, 21, 4))), 1: _view(1, list(range(24, 51, 4)))}
+    one = _merge_fragments(m, {0: box, 1: box}, by_id, pp, 0.9, frozenset({0, 1}))
+    assert list(one) == [0] and one[0][1] == [0, 1]
+    assert one[0][0] == pytest.approx(1 - 0.2 * 0.3)
+    # not held (each its own box): interleaved spans of one object seen in turn still merge
+    by_id = {0: _view(0, list(range(0, 51, 6))), 1: _view(1, [19, 20, 23])}
+    assert list(_merge_fragments(m, {0: box, 1: box}, by_id, pp, 0.9)) == [0]
