@@ -753,6 +753,38 @@ def _one_event(n_frames: int, a: Segment, b: Segment, overlap: float, handover: 
                                    or abs(sa[0] - sb[1]) <= handover)
 
 
+def _event_groups(n_frames: int, segs: Sequence[Segment], order: Sequence[int], overlap: float,
+                  handover: int) -> list[list[int]]:
+    """The segments ``order`` in turn, each joining the first group whose leading segment it is
+    one event with (:func:`_one_event`, read for every leader at once), else leading a new
+    one."""
+    k = len(order)
+    if not k:
+        return []
+    span = [_uniform(n_frames, segs[i]) for i in order]
+    u0 = np.array([a for a, _ in span], dtype=np.int64)
+    u1 = np.array([b for _, b in span], dtype=np.int64)
+    tr = np.array([segs[i].track for i in order], dtype=np.int64)
+    lead = np.zeros(k, dtype=np.int64)  # position in ``order`` of each group's leader
+    groups: list[list[int]] = []
+    for j, i in enumerate(order):
+        g = len(groups)
+        if g:
+            a0, a1, at = u0[lead[:g]], u1[lead[:g]], tr[lead[:g]]
+            b0, b1 = u0[j], u1[j]
+            inter = np.minimum(a1, b1) - np.maximum(a0, b0) + 1
+            share = np.maximum(inter, 0) / np.minimum(a1 - a0 + 1, b1 - b0 + 1)
+            one = (share >= overlap) | ((at != tr[j]) & ((np.abs(b0 - a1) <= handover)
+                                                         | (np.abs(a0 - b1) <= handover)))
+            hit = int(np.argmax(one))
+            if one[hit]:
+                groups[hit].append(i)
+                continue
+        lead[g] = j
+        groups.append([i])
+    return groups
+
+
 def event_posterior(segs: Sequence[Segment], seg_mass: NDArray[np.float64], none_mass: float,
                     flat_time: NDArray[np.float64], fps: float, level: float = 0.9,
                     same_event_overlap: float = 0.5, none_window: int = 5,
@@ -793,14 +825,9 @@ def event_posterior(segs: Sequence[Segment], seg_mass: NDArray[np.float64], none
         logp = normalise(np.log(dens))
     # events: each segment, most mass first, joins the first event whose leading segment it
     # is one event with (:func:`_one_event`), else leads a new one
-    groups: list[list[int]] = []
-    for i in sorted((i for i in range(len(segs)) if m[i] > 0), key=lambda i: -m[i]):
-        for g in groups:
-            if _one_event(n_frames, segs[g[0]], segs[i], same_event_overlap, handover):
-                g.append(i)
-                break
-        else:
-            groups.append([i])
+    groups = _event_groups(n_frames, segs, sorted((i for i in range(len(segs)) if m[i] > 0),
+                                                  key=lambda i: -m[i]),
+                           same_event_overlap, handover)
     masses = [float(sum(m[i] for i in g)) for g in groups]
     best = int(np.argmax(masses)) if masses else -1
     # "none of the segments" holds the event near the time answers' mode with the mass of its

@@ -99,22 +99,130 @@ def _class_sim(a: TrackView, b: TrackView) -> float:
 
 
 def _handover_distance(a: TrackView, b: TrackView, max_size_ratio: float = 1.6,
-                       shape: Sequence[tuple[NDArray[np.float64], float]] | None = None) -> float:
+                       shape: Sequence[tuple[NDArray[np.float64], float]] | None = None,
+                       within: float | None = None, strict_b: bool = False,
+                       blocks: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+                       ) -> float:
     """Smallest centre distance, in sizes, between a seen box of ``a`` and the nearest-in-time
     seen box of ``b``, over the frames where the sighting switches between them.
 
     ``shape``: each view's seen centres and median size (:func:`_centres_and_size`) taken
-    beforehand, ``a``'s then ``b``'s."""
+    beforehand, ``a``'s then ``b``'s. ``within``: only a distance up to it is wanted (a longer
+    one may come back as any value above it), with ``strict_b`` (``b``'s seen frames strictly
+    increasing) and ``blocks`` (:func:`_centre_blocks` of ``a``'s centres) for a long ``a``."""
     fa, fb = a.seen_frames, b.seen_frames
     (ca, sa), (cb, sb) = shape if shape is not None else (_centres_and_size(a),
                                                           _centres_and_size(b))
     if abs(math.log(max(sa, 1e-6) / max(sb, 1e-6))) > math.log(max_size_ratio):
         return math.inf  # clearly different sizes
+    scale = max(0.5 * (sa + sb), 1e-6)
+    if within is not None and len(fa) >= 2 * _BLOCK and strict_b:
+        return _handover_within(fa, ca, fb, cb, scale, within, blocks)
     idx = np.clip(np.searchsorted(fb, fa), 0, len(fb) - 1)
     prev = np.clip(idx - 1, 0, len(fb) - 1)
     near = np.where(np.abs(fb[idx] - fa) <= np.abs(fb[prev] - fa), idx, prev)
-    d = np.linalg.norm(ca - cb[near], axis=1) / max(0.5 * (sa + sb), 1e-6)
+    d = np.linalg.norm(ca - cb[near], axis=1) / scale
     return float(d.min())
+
+
+def _handover_batch(tracks: Sequence[TrackView],
+                    shape: Sequence[tuple[NDArray[np.float64], float]],
+                    pairs: Sequence[tuple[int, int]], max_rows: int = 1 << 20) -> list[float]:
+    """:func:`_handover_distance` of each pair ``(i, j)`` of ``tracks`` (both seen, sizes
+    within the ratio), every row of every pair at once (up to ``max_rows`` rows a pass): the
+    same arithmetic row by row, so the same numbers."""
+    if not pairs:
+        return []
+    n_seen = np.array([tv.n_seen for tv in tracks], dtype=np.int64)
+    off = np.zeros(len(tracks) + 1, dtype=np.int64)
+    np.cumsum(n_seen, out=off[1:])
+    used = sorted({k for ij in pairs for k in ij})
+    frames = np.zeros(int(off[-1]), dtype=np.int64)
+    cent = np.zeros((int(off[-1]), 2))
+    for k in used:
+        frames[off[k]:off[k + 1]] = tracks[k].seen_frames
+        cent[off[k]:off[k + 1]] = shape[k][0]
+    fmin = int(min(int(tracks[k].seen_frames[0]) for k in used))
+    span = int(max(int(tracks[k].seen_frames[-1]) for k in used)) - fmin + 2
+    owner = np.repeat(np.arange(len(tracks), dtype=np.int64), n_seen)
+    key = owner * span + (frames - fmin)  # increasing: by track, then frame
+    pi = np.array([i for i, _ in pairs], dtype=np.int64)
+    pj = np.array([j for _, j in pairs], dtype=np.int64)
+    scale = np.maximum(0.5 * (np.array([shape[i][1] for i, _ in pairs])
+                              + np.array([shape[j][1] for _, j in pairs])), 1e-6)
+    out: list[float] = []
+    rows_a = n_seen[pi]
+    ends = np.cumsum(rows_a)
+    start = 0
+    while start < len(pairs):
+        stop = max(int(np.searchsorted(ends, (ends[start - 1] if start else 0) + max_rows,
+                                       side="right")), start + 1)
+        a, b, la = pi[start:stop], pj[start:stop], rows_a[start:stop]
+        q = np.repeat(np.arange(stop - start), la)
+        r = _ranges(off[a], off[a] + la)
+        fa, bq = frames[r], b[q]
+        lb = n_seen[bq]
+        idx = np.clip(np.searchsorted(key, bq * span + (fa - fmin)) - off[bq], 0, lb - 1)
+        prev = np.clip(idx - 1, 0, lb - 1)
+        fb_idx, fb_prev = frames[off[bq] + idx], frames[off[bq] + prev]
+        near = np.where(np.abs(fb_idx - fa) <= np.abs(fb_prev - fa), idx, prev)
+        d = np.linalg.norm(cent[r] - cent[off[bq] + near], axis=1) / scale[start:stop][q]
+        first = np.concatenate([[0], np.cumsum(la)[:-1]])
+        out.extend(np.minimum.reduceat(d, first).tolist())
+        start = stop
+    return out
+
+
+_BLOCK = 256  # rows of a long view's seen centres bounded together (_handover_within)
+
+
+def _centre_blocks(c: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The box bounding each run of ``_BLOCK`` centres (the last run shorter): min and max
+    corners, (nb, 2) each (NaN where a centre of the run is NaN)."""
+    at = np.arange(0, len(c), _BLOCK)
+    return np.minimum.reduceat(c, at, axis=0), np.maximum.reduceat(c, at, axis=0)
+
+
+def _handover_within(fa: NDArray[np.int64], ca: NDArray[np.float64], fb: NDArray[np.int64],
+                     cb: NDArray[np.float64], scale: float, within: float,
+                     blocks: tuple[NDArray[np.float64], NDArray[np.float64]]) -> float:
+    """:func:`_handover_distance`'s minimum where it is at most ``within``, else a value above
+    ``within`` (``inf`` or a distance of some rows): ``b``'s frames strictly increasing.
+
+    The rows of ``a`` up to ``b``'s first frame are nearest in time to ``b``'s first box, those
+    from its last frame on to its last box; of those, the runs of ``_BLOCK`` rows whose
+    bounding box lies farther than ``within`` sizes from that box (a margin of 1e-9 of it) are
+    left out, and the rows left are measured as :func:`_handover_distance` measures them, so
+    the same numbers."""
+    n = len(fa)
+    i0 = int(np.searchsorted(fa, fb[0], side="right"))  # rows [0, i0): nearest b's first
+    i1 = max(int(np.searchsorted(fa, fb[-1], side="left")), i0)  # [i1, n): b's last
+    lo, hi = blocks
+    parts: list[NDArray[np.float64]] = []
+    if i1 > i0:  # rows within b's time: measured as they are
+        f = fa[i0:i1]
+        idx = np.clip(np.searchsorted(fb, f), 0, len(fb) - 1)
+        prev = np.clip(idx - 1, 0, len(fb) - 1)
+        near = np.where(np.abs(fb[idx] - f) <= np.abs(fb[prev] - f), idx, prev)
+        parts.append(np.linalg.norm(ca[i0:i1] - cb[near], axis=1) / scale)
+    for r0, r1, q in ((0, i0, cb[0]), (i1, n, cb[-1])):
+        if r1 <= r0:
+            continue
+        k0, k1 = -(-r0 // _BLOCK), r1 // _BLOCK  # the whole blocks inside [r0, r1)
+        if r1 == n:
+            k1 = len(lo)  # the last block, however short, ends at n
+        rows = [np.arange(r0, min(k0 * _BLOCK, r1))]
+        if k1 > k0:
+            g = np.maximum(np.maximum(lo[k0:k1] - q, q - hi[k0:k1]), 0.0)
+            gap = np.hypot(g[:, 0], g[:, 1]) * (1.0 - 1e-9) / scale
+            for k in (k0 + np.flatnonzero(~(gap > within))).tolist():
+                rows.append(np.arange(k * _BLOCK, min((k + 1) * _BLOCK, n)))
+        rows.append(np.arange(max(k1 * _BLOCK, k0 * _BLOCK, r0), r1))
+        r = np.concatenate(rows)
+        if len(r):
+            parts.append(np.linalg.norm(ca[r] - q, axis=1) / scale)
+    d = np.concatenate(parts) if parts else np.zeros(0)
+    return float(d.min()) if len(d) else math.inf
 
 
 def _far_apart(ea: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
@@ -199,28 +307,57 @@ def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = Non
     p = params or StitchParams()
     n = len(tracks)
     seen_sets = _frame_bitsets(tracks)
+    # each track's first and last seen frame: tracks whose spans do not meet share no frame
+    first = [tv.first_seen if tv.n_seen else 0 for tv in tracks]
+    last = [tv.last_seen if tv.n_seen else -1 for tv in tracks]
+
+    def shared_frames(i: int, j: int) -> int:
+        if first[i] > last[j] or first[j] > last[i]:
+            return 0
+        return (seen_sets[i] & seen_sets[j]).bit_count()
+
     pairs: list[tuple[float, int, int]] = []
-    shape: dict[int, tuple[NDArray[np.float64], float]] = {}
-    extent: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]] | None] = {}
-    for i in range(n):
-        for j in range(i + 1, n):
-            if (seen_sets[i] & seen_sets[j]).bit_count() > p.max_shared_frames:
-                continue
-            if apart and frozenset((tracks[i].id, tracks[j].id)) in apart:
-                continue
-            if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
-                continue
-            for k in (i, j):
-                if k not in shape:
-                    shape[k] = _centres_and_size(tracks[k])
-                    c = shape[k][0]
-                    extent[k] = (c.min(axis=0), c.max(axis=0)) if len(c) else None
-            if _far_apart(extent[i], extent[j], shape[i][1], shape[j][1], p.max_gap_size):
-                continue  # every pair of their centres is farther apart than the gap
+    shape = [_centres_and_size(tv) for tv in tracks]
+    blocks: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+    strict = [bool((np.diff(tv.seen_frames) > 0).all()) for tv in tracks]
+    # pairs whose centres are all farther apart than the gap (:func:`_far_apart`, read for
+    # every pair at once, with a wider margin) are never measured: their hand-over distance
+    # exceeds the gap too
+    nan2 = np.full(2, np.nan)
+    lo = np.array([c.min(axis=0) if len(c) else nan2 for c, _ in shape]).reshape(n, 2)
+    hi = np.array([c.max(axis=0) if len(c) else nan2 for c, _ in shape]).reshape(n, 2)
+    sz = np.array([s for _, s in shape])
+    g = np.maximum(np.maximum(lo[:, None] - hi[None], lo[None] - hi[:, None]), 0.0)
+    far = np.hypot(g[..., 0], g[..., 1]) * (1.0 - 2e-9) / np.maximum(
+        0.5 * (sz[:, None] + sz[None]), 1e-6) > p.max_gap_size
+    batch: list[tuple[int, int]] = []  # short first views: measured together below
+    log_ratio = math.log(p.max_size_ratio)
+    for i, j in zip(*np.nonzero(np.triu(~far, 1)), strict=True):
+        i, j = int(i), int(j)
+        if shared_frames(i, j) > p.max_shared_frames:
+            continue
+        if apart and frozenset((tracks[i].id, tracks[j].id)) in apart:
+            continue
+        if _class_sim(tracks[i], tracks[j]) < p.min_class_similarity:
+            continue
+        if tracks[i].n_seen >= 2 * _BLOCK and strict[j]:
+            if i not in blocks:
+                blocks[i] = _centre_blocks(shape[i][0])
             d = _handover_distance(tracks[i], tracks[j], p.max_size_ratio,
-                                   (shape[i], shape[j]))
-            if d <= p.max_gap_size:
-                pairs.append((d, i, j))
+                                   (shape[i], shape[j]), within=p.max_gap_size,
+                                   strict_b=True, blocks=blocks[i])
+        elif tracks[i].n_seen and tracks[j].n_seen:
+            sa, sb = shape[i][1], shape[j][1]
+            if not abs(math.log(max(sa, 1e-6) / max(sb, 1e-6))) > log_ratio:
+                batch.append((i, j))
+            continue
+        else:
+            d = _handover_distance(tracks[i], tracks[j], p.max_size_ratio, (shape[i], shape[j]))
+        if d <= p.max_gap_size:
+            pairs.append((d, i, j))
+    for (i, j), d in zip(batch, _handover_batch(tracks, shape, batch), strict=True):
+        if d <= p.max_gap_size:
+            pairs.append((d, i, j))
     parent = list(range(n))
     members = {i: {i} for i in range(n)}
 
@@ -234,9 +371,16 @@ def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = Non
         ri, rj = find(i), find(j)
         if ri == rj:
             continue
-        # a join must keep every pair inside the group never seen together
-        shared = sum((seen_sets[a] & seen_sets[b]).bit_count() for a in members[ri]
-                     for b in members[rj])
+        # a join must keep every pair inside the group never seen together (the count
+        # stops once it is over)
+        shared = 0
+        for a in members[ri]:
+            for b in members[rj]:
+                shared += shared_frames(a, b)
+                if shared > p.max_shared_frames:
+                    break
+            if shared > p.max_shared_frames:
+                break
         if shared > p.max_shared_frames or (apart and any(
                 frozenset((tracks[a].id, tracks[b].id)) in apart
                 for a in members[ri] for b in members[rj])):
