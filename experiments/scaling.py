@@ -123,7 +123,7 @@ def profile(objects: int, frames: int, seed: int = 0, top: int = 12,
     for what, run in (("observe + advance, every frame", lambda: [
             (b.observe(r), b.advance(f)) for f, r in enumerate(recs)]),
             ("query at the last frame", lambda: b.posterior(INSTRUCTION))):
-        pr = cProfile.Profile()
+        pr = cProfile.Profile(time.process_time)  # CPU time: a busy machine disturbs it less
         pr.enable()
         run()
         pr.disable()

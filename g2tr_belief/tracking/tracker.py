@@ -713,8 +713,12 @@ class MultiObjectTracker:
         rows, cols = associate(cost, min(mc, self.params.miss_cost))
         if self.params.miss_cost >= mc or len(rows) == min(cost.shape):
             return rows, cols
-        lr = np.setdiff1d(np.arange(cost.shape[0]), rows)
-        lc = np.setdiff1d(np.arange(cost.shape[1]), cols)
+        # the rows and columns left, increasing (np.setdiff1d's values, without its sort)
+        left_r = np.ones(cost.shape[0], dtype=bool)
+        left_r[rows] = False
+        left_c = np.ones(cost.shape[1], dtype=bool)
+        left_c[cols] = False
+        lr, lc = np.flatnonzero(left_r), np.flatnonzero(left_c)
         b_r, b_c = associate(cost[np.ix_(lr, lc)], mc)
         if not b_r.size:
             return rows, cols
