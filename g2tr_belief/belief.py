@@ -404,7 +404,12 @@ class Belief:
     def from_state(cls, d: Mapping[str, Any]) -> Belief:
         """The belief :meth:`state` described."""
         s: BeliefState = checkpoint.decode(dict(d), BeliefState)
-        b = cls(s.video, s.cards, s.params, s.video_path)
+        params = s.params
+        raw = d.get("params")
+        if isinstance(raw, Mapping) and "lookalikes" not in raw:
+            # written before the particle set existed: it resumes answering as it did then
+            params = replace(params, lookalikes=replace(params.lookalikes, enabled=False))
+        b = cls(s.video, s.cards, params, s.video_path)
         b._measurements.restore(s.measurements)
         b._tracks.restore(s.tracks)
         b._evidence.restore(s.evidence)

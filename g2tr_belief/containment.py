@@ -95,6 +95,10 @@ class Holder:
     kind: str = "in"
 
 
+# the evidence key of a track carried off unseen (its holders are the containers in view then)
+CARRIED_UNSEEN = "carried off unseen (containers in view)"
+
+
 @dataclass(frozen=True, slots=True)
 class HolderBelief:
     """The holder distribution of one track at the end of the video."""
@@ -261,7 +265,7 @@ def infer_holders(tracks: Sequence[TrackView], dense_frames: NDArray[np.int64], 
             logw[f"as:{n}"] = math.log(p.successor_weight * fit * (1 - p.p_gone - p.p_in_place))
         evidence: dict[str, float] = {}
         if carried:
-            evidence["carried off unseen (containers in view)"] = float(len(carried))
+            evidence[CARRIED_UNSEEN] = float(len(carried))
         if misses:
             logw[IN_PLACE] += misses * math.log(1 - p.p_detect)
             evidence["old place clear, not seen (frames)"] = float(misses)

@@ -48,8 +48,8 @@ class IdentityParams:
     colour_unknown: float = 0.1  # colour likelihood of a track with no colour evidence
     side_plausible_log: float = 2.0  # tracks within this of the best (log) are ranked by side
     side_top: float = 0.9  # likelihood of the leftmost / rightmost plausible track
-    side_decay: float = 0.25  # factor per rank further from the asked side
-    side_floor: float = 0.05  # likelihood of a track off the ranking
+    side_scale: float = 0.5  # likelihood falls by e per this many object extents from the side
+    side_floor: float = 0.01  # least likelihood of a track, on the ranking or off it
     seen_within: int = 30  # frames: a track seen this close to a choice / phrase was shown
     # class word outside the sources' vocabulary (its vocab_match's unlisted mass), any track:
     # a word the sources cannot tell apart says little, as for a track with no class evidence
@@ -122,6 +122,8 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
             out[f"colour '{c}'"] = np.log(np.array(
                 [max(tv.colors.get(c, 0.0), ip.colour_floor) if tv.colors else ip.colour_unknown
                  for tv in tracks]))
+    # the first side word's ranking now (track index -> rank), for the choices below
+    side_rank: tuple[str, list[int]] | None = None
     for side in ("left", "right", "near", "far"):
         if side in query.attributes:
             last = [tv.box_at(tv.last_seen) for tv in tracks]
@@ -137,9 +139,19 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
             lik = np.full(n, ip.side_floor)
             plausible = [i for i in order if np.isfinite(xs[i])
                          and base[i] > base.max() - ip.side_plausible_log]
-            for rank, i in enumerate(plausible):
-                lik[i] = max(ip.side_top * ip.side_decay ** rank, ip.side_floor)
+            if plausible:
+                # how far each is from the asked side, in object extents along the axis: "on
+                # the left" of three cups in a row leaves little doubt, of two touching ones
+                # some
+                ext = np.array([np.nan if b is None else float(b[axis + 2] - b[axis])
+                                for b in last])
+                best = plausible[0]
+                for i in plausible:
+                    gap = abs(xs[i] - xs[best]) / max(0.5 * (ext[i] + ext[best]), 1.0)
+                    lik[i] = max(ip.side_top * math.exp(-gap / ip.side_scale), ip.side_floor)
             out[f"'{side}'"] = np.log(lik)
+            if side_rank is None:
+                side_rank = (side, [int(i) for i in plausible])
     for i, (ans, ccard) in enumerate(ev.class_answers):
         ll = np.array([label_loglik(ans.label, _syn_logp(tv, ans.label), ccard.accuracy,
                                     ccard.n_alternatives) if tv.class_logp else 0.0
@@ -156,6 +168,8 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                 opt = int(np.argmax(iou[r]))
                 if iou[r, opt] >= min_iou:
                     matched[k] = opt
+        if side_rank is not None and query.verb is None:
+            matched = _by_rank_then(matched, tracks, side_rank, ch.frame, ip.seen_within)
         out[f"choice of option {ch.chosen} at frame {ch.frame} ({ch.source}) #{i}"] = \
             choice_loglik(matched, ch.chosen, len(ch.options), chcard)
     for i, (det, dcard) in enumerate(ev.phrases):
@@ -190,6 +204,33 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                 per_box.append(choice_loglik(m, 0, n_opts, card_c))
         ll = logsumexp(np.array(per_box), axis=0) - np.log(len(per_box))
         out[f"referring phrase '{det.phrase}' at frame {det.frame} ({det.source}) #{i}"] = ll
+    return out
+
+
+def _by_rank_then(matched: NDArray[np.int64], tracks: Sequence[TrackView],
+                  side_rank: tuple[str, list[int]], frame: int,
+                  seen_within: int) -> NDArray[np.int64]:
+    """The option the chooser meant for each target, when the words place the object ("the
+    cup on the left") and the choice was made at an earlier ``frame``.
+
+    The chooser reads "on the left" in the frame it is shown: it means the cup that was
+    leftmost *then*, not the one that is leftmost now. So target ``j``, ranked ``r`` by the side
+    word now (``side_rank``: the side and the ranked track indices), is shown as the option of
+    the track ranked ``r`` at ``frame``, among the same ranked tracks seen then. Where nothing
+    moved that is ``j``'s own option; where two cups swapped places it is the other's. A target
+    off the ranking keeps its own option.
+    """
+    side, ranked = side_rank
+    axis = 0 if side in ("left", "right") else 1
+    then: list[tuple[float, int]] = []
+    for k in ranked:
+        b = tracks[k].box_at(frame)
+        if b is not None and tracks[k].seen_near(frame, seen_within):
+            then.append((float(box_centre(b)[axis]), k))
+    then.sort(reverse=side in ("right", "near"))
+    out = matched.copy()
+    for r, j in enumerate(ranked):
+        out[j] = matched[then[r][1]] if r < len(then) else -1
     return out
 
 

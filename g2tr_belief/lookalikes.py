@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from .containment import Holder, HolderBelief
+from .containment import CARRIED_UNSEEN, Holder, HolderBelief
 from .geometry import box_centre, box_size, iou_matrix
 from .history import TrackView
 
@@ -44,14 +44,13 @@ class LookalikeParams:
 
     Attributes
     ----------
-    enabled : switch the particle set on where the factored belief is ambiguous. Off by
-        default. With drawn transitions and the older tracker it moved the library shell
-        game's answers the wrong way (q1 7/10 -> 5/10 over seeds 0-9); since its hide and
-        switch children are kept, it turns "Pick up the cup with the ball under it" from 9/10
-        to 10/10 (seed 7: the tracker swapped two crossing cups, the particles put the ball
-        back under the right one), "Give me the ball" 10/10 either way; but on Table 1 (corpus
-        seed 0, fit seed 1, rules parser) it leaves belief+dense at 89.68 (PO 87.04 -> 87.96)
-        and takes belief-adaptive from 91.18 to 90.32, so it stays off.
+    enabled : switch the particle set on where the factored belief is ambiguous (on by
+        default; a checkpoint written before this section existed resumes with it off). It
+        turns the library shell game's "Pick up the cup with the ball under it" from 9/10 to
+        10/10 over seeds 0-9 (seed 7: the tracker swapped two crossing cups, the particles put
+        the ball back under the right one) and changes no answer of Table 1's belief+dense and
+        belief-adaptive rows (corpus seed 0, fit seed 1, rules parser). An object carried off
+        unseen is left to the factored belief (see :func:`resolve_holders`).
     n_particles : particles per ambiguous object.
     close_gate : centre distance, in sizes, under which two look-alikes "came close".
     second_holder : mass a second holder hypothesis needs for the holders to be ambiguous.
@@ -59,7 +58,7 @@ class LookalikeParams:
     seed : seed of the particle set's ``torch.Generator`` (answers are reproducible).
     """
 
-    enabled: bool = False
+    enabled: bool = True
     n_particles: int = 1024
     close_gate: float = 2.5
     second_holder: float = 0.05
@@ -178,6 +177,11 @@ def resolve_holders(tracks: Sequence[TrackView], holders: Mapping[int, HolderBel
         inside = [x for x in hb.hypotheses if x.kind == "in" and isinstance(x.holder, int)
                   and x.holder in by_id]
         if not inside or h not in by_id:
+            continue
+        if CARRIED_UNSEEN in hb.log_evidence:
+            # carried off unseen: which container it went into was not watched, and the
+            # particles' model (it stays at its last box until a container comes over it)
+            # would pick the container nearest that box; the factored split stands
             continue
         cand = [int(x.holder) for x in inside if x.p > 0.01]  # type: ignore[arg-type]
         if not cand:

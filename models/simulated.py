@@ -310,6 +310,30 @@ class _Sim:
             return None
         return ans if e is self.qe.event else event_role_object(e, self.q.role)
 
+    def placed_at(self, obj: str | None, f: int) -> str | None:
+        """The object the VLM takes words that place ``obj`` ("the cup on the left") to mean in
+        frame ``f``: the one of its class that holds, at ``f``, the rank ``obj`` holds now (the
+        leftmost then for "on the left"). ``obj`` itself for words with a verb or no side word,
+        or where nothing moved."""
+        side = next((a for a in ("left", "right", "near", "far") if a in self.q.attributes), None)
+        if obj is None or side is None or self.q.verb is not None:
+            return obj
+        axis = 0 if side in ("left", "right") else 1
+        cls = self.t.objects[obj].cls
+        now = self.t.current_frame
+
+        def ranked(g: int) -> list[str]:
+            group = [k for k, o in self.t.objects.items() if o.cls == cls and self.vis(k, g) > 0.3]
+            c = {k: 0.5 * float(self.t.objects[k].boxes[g][axis] +
+                                self.t.objects[k].boxes[g][axis + 2]) for k in group}
+            return sorted(group, key=lambda k: c[k], reverse=side in ("right", "near"))
+
+        at_now, then = ranked(now), ranked(f)
+        if obj not in at_now:
+            return obj
+        r = at_now.index(obj)
+        return then[r] if r < len(then) else obj
+
     def class_word(self, intended: str | None, exclude: str | None = None) -> str:
         c = self.cards.vlm
         r = self.rng
@@ -522,7 +546,7 @@ class _Sim:
                 extra: dict[str, Any] = {STEP: "ground_occluder" if partial else "ground"}
                 choice_rec = None
                 if len(kept) > 1:
-                    intended = holder if partial else self.intended(interval)
+                    intended = holder if partial else self.placed_at(self.intended(interval), f)
                     j = self.choose([d.obj for d in kept], intended)
                     lat = self.lat(vc.choice_latency_s, vc.latency_cv)
                     numbers = [next(i for i, x in enumerate(raw) if x is d) + 1 for d in kept]

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from g2tr_belief.containment import Holder, HolderBelief
+from g2tr_belief.containment import CARRIED_UNSEEN, Holder, HolderBelief
 from g2tr_belief.lookalikes import LookalikeParams, lookalike_group, resolve_holders
 from g2tr_belief.tracking.particles import ParticleParams
 
@@ -79,5 +79,25 @@ def test_factored_belief_kept_where_nothing_is_ambiguous(make_view) -> None:
                           params=LookalikeParams(enabled=True))
     assert out[3] is holders[3] and out[3].source == "factored"
     off = resolve_holders(tracks, holders, fb, frames.tolist(), int(frames[-1]),
-                          particle_params=ParticleParams())  # off by default
+                          particle_params=ParticleParams(), params=LookalikeParams(enabled=False))
     assert off[3] is holders[3]
+    assert LookalikeParams().enabled  # on by default
+
+
+def test_an_object_carried_off_unseen_keeps_the_factored_split(make_view) -> None:
+    # the same swap, but the ball was carried off unseen: the factored belief split it between
+    # the cups in view, and the particles' model (the ball stays where it was last seen until a
+    # cup comes over it) has nothing to say about which one it was carried into
+    tracks, _, fb, frames = _views(make_view, tracker_swaps=True)
+    hb = HolderBelief(track=3, hypotheses=(Holder(1, 0.4), Holder(2, 0.4), Holder("gone", 0.2)),
+                      since=9, log_evidence={CARRIED_UNSEEN: 2.0})
+    out = resolve_holders(tracks, {3: hb}, fb, frames.tolist(), int(frames[-1]),
+                          particle_params=ParticleParams(p_switch=0.01, p_lost=0.02),
+                          params=LookalikeParams(enabled=True, n_particles=256))
+    assert out[3] is hb and out[3].source == "factored"
+    # the same split without that evidence is several holders: the particles decide
+    plain = HolderBelief(track=3, hypotheses=hb.hypotheses, since=9)
+    out = resolve_holders(tracks, {3: plain}, fb, frames.tolist(), int(frames[-1]),
+                          particle_params=ParticleParams(p_switch=0.01, p_lost=0.02),
+                          params=LookalikeParams(enabled=True, n_particles=256))
+    assert out[3].source == "particles"

@@ -376,9 +376,10 @@ def test_the_cup_closest_to_me_is_the_lowest_in_the_image(make_view) -> None:
     from g2tr_belief.identity import IdentityEvidence, IdentityParams, identity_loglik
 
     f = np.arange(0, 5)
-    far = make_view(1, f, [100.0, 50.0, 140.0, 90.0], classes={"cup": 1.0})
-    near = make_view(2, f, [300.0, 400.0, 340.0, 440.0], classes={"cup": 1.0})
-    mid = make_view(3, f, [200.0, 200.0, 240.0, 240.0], classes={"cup": 1.0})
+    # 40 px tall cups, their centres 30 px apart in y: 0.75 and 1.5 heights from the nearest
+    far = make_view(1, f, [100.0, 280.0, 140.0, 320.0], classes={"cup": 1.0})
+    near = make_view(2, f, [300.0, 340.0, 340.0, 380.0], classes={"cup": 1.0})
+    mid = make_view(3, f, [200.0, 310.0, 240.0, 350.0], classes={"cup": 1.0})
     ip = IdentityParams()
     for text, order in (("Give me the cup closest to me", [2, 3, 1]),
                         ("Point to the cup furthest from me", [1, 3, 2])):
@@ -387,6 +388,59 @@ def test_the_cup_closest_to_me_is_the_lowest_in_the_image(make_view) -> None:
         ranked = [t.id for _, t in sorted(zip(-term, [far, near, mid], strict=True),
                                           key=lambda x: x[0])]
         assert ranked == order
-        # the first gets side_top, the next side_top * side_decay, and so on
+        # side_top at the asked side, falling by e every side_scale heights from it
         assert sorted(np.exp(term), reverse=True) == pytest.approx(
-            [ip.side_top, ip.side_top * ip.side_decay, ip.side_top * ip.side_decay ** 2])
+            [ip.side_top, ip.side_top * np.exp(-0.75 / ip.side_scale),
+             ip.side_top * np.exp(-1.5 / ip.side_scale)])
+
+
+def test_the_cup_on_the_left_of_three_in_a_row_leaves_little_doubt(make_view) -> None:
+    from g2tr_belief.identity import IdentityEvidence, IdentityParams, identity_loglik
+
+    f = np.arange(0, 5)
+    # 70 px wide cups 160 px apart (the library shell game): the others are 2.3 and 4.6 widths
+    # from the left, at the floor
+    cups = [make_view(k, f, [x, 200.0, x + 70.0, 270.0], classes={"cup": 1.0})
+            for k, x in ((1, 285.0), (2, 125.0), (3, 445.0))]
+    ip = IdentityParams()
+    out = identity_loglik(cups, parse_instruction("Give me the cup on the left"),
+                          IdentityEvidence())
+    assert np.exp(out["'left'"]) == pytest.approx([ip.side_floor, ip.side_top, ip.side_floor])
+    # two touching cups: "on the left" is a softer word
+    pair = [make_view(1, f, [100.0, 200.0, 170.0, 270.0], classes={"cup": 1.0}),
+            make_view(2, f, [170.0, 200.0, 240.0, 270.0], classes={"cup": 1.0})]
+    out = identity_loglik(pair, parse_instruction("Give me the cup on the left"),
+                          IdentityEvidence())
+    assert np.exp(out["'left'"]) == pytest.approx(
+        [ip.side_top, ip.side_top * np.exp(-1.0 / ip.side_scale)])
+
+
+def test_a_choice_on_the_left_made_before_two_cups_swapped_means_the_left_one_then(
+        make_view) -> None:
+    from g2tr_belief.identity import IdentityEvidence, IdentityParams, identity_loglik
+    from g2tr_belief.likelihoods import ChoiceCard
+    from g2tr_belief.observations import Choice
+
+    # cup 1 is on the left at frame 0 and on the right at frame 9; cup 2 the other way round
+    f = np.arange(0, 10)
+    x1 = np.where(f < 5, 100.0, 400.0)
+    x2 = np.where(f < 5, 400.0, 100.0)
+    c1 = make_view(1, f, np.stack([x1, 0 * f + 200, x1 + 70, 0 * f + 270], 1),
+                   classes={"cup": 1.0})
+    c2 = make_view(2, f, np.stack([x2, 0 * f + 200, x2 + 70, 0 * f + 270], 1),
+                   classes={"cup": 1.0})
+    # asked "the cup on the left" at frame 0, the chooser picked option 0: cup 1, left then
+    ch = Choice(source="vlm", frame=0, question="Which object is it?",
+                options=np.array([[100.0, 200.0, 170.0, 270.0], [400.0, 200.0, 470.0, 270.0]]),
+                chosen=0)
+    ev = IdentityEvidence(choices=((ch, ChoiceCard(0.8)),))
+    out = identity_loglik([c1, c2], parse_instruction("Give me the cup on the left"), ev)
+    term = next(v for k, v in out.items() if k.startswith("choice"))
+    # it picked the cup on the left then, which is the rank cup 2 holds now: the choice
+    # supports cup 2 (0.8) over cup 1 (0.2), as the side word does
+    assert term == pytest.approx(np.log([0.2, 0.8]))
+    assert out["'left'"][1] > out["'left'"][0]
+    # a query with an event keeps the choice on the object shown (cup 1)
+    out = identity_loglik([c1, c2], parse_instruction("Give me the cup on the left I moved"), ev)
+    term = next(v for k, v in out.items() if k.startswith("choice"))
+    assert term == pytest.approx(np.log([0.8, 0.2]))

@@ -155,3 +155,29 @@ def test_dense_stream_hides_hidden_objects():
             near = [b for b in d.boxes if np.abs(b - ball.boxes[d.frame]).max() < 10]
             assert not near or d.frame >= 55  # once the cup moves, the cup's box is elsewhere
     assert all(d.latency_s is not None for d in dense)
+
+
+def test_the_vlm_reads_on_the_right_in_the_frame_it_is_shown():
+    # the library's shell game: at frame 90 cup_a is in the middle (x 308) and cup_b on the
+    # right (422); at the end cup_a is on the right (445) and cup_b in the middle (285); cup_c
+    # stays on the left (125)
+    import scenes
+    from g2tr_belief.query import parse_instruction
+    from models.cards import load_cards
+    from models.simulated import _Sim
+    from models.truth import truth_from_dict
+
+    t = truth_from_dict(scenes.truth_dict(scenes.simulate(scenes.library_path("shell-game"))))
+    assert t.queries[2].instruction == "Give me the cup on the left"
+    right = _Sim(t, 2, load_cards(), SimulatedConfig(), np.random.default_rng(0),
+                 parse_instruction("Give me the cup on the right"))
+    # "the cup on the right" is cup_a now; shown frame 90, the VLM takes it to be cup_b
+    assert right.placed_at("cup_a", 90) == "cup_b"
+    assert right.placed_at("cup_a", t.current_frame) == "cup_a"
+    assert right.placed_at("cup_c", 90) == "cup_c"  # the leftmost then and now
+    left = _Sim(t, 2, load_cards(), SimulatedConfig(), np.random.default_rng(0), None)
+    assert left.placed_at("cup_c", 90) == "cup_c"
+    # words with an event name the object the event shows, wherever it stands
+    moved = _Sim(t, 2, load_cards(), SimulatedConfig(), np.random.default_rng(0),
+                 parse_instruction("Give me the cup on the right that I moved"))
+    assert moved.placed_at("cup_a", 90) == "cup_a"
