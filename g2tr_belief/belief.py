@@ -215,7 +215,10 @@ class Belief:
         det, trk = self.cards.detector, self.cards.tracker
         w, h = self.video.size
         size = (float(w), float(h)) if w > 0 and h > 0 else (640.0, 480.0)  # unknown: VGA
-        return ParticleParams(p_switch=trk.p_switch, p_lost=trk.p_lost, p_detect=det.p_detect,
+        # a card that calls the detector blind (0) or perfect (1) would make a miss or a
+        # detection impossible for the particles' weights: kept just inside (0, 1)
+        p_detect = min(max(det.p_detect, 1e-6), 1.0 - 1e-6)
+        return ParticleParams(p_switch=trk.p_switch, p_lost=trk.p_lost, p_detect=p_detect,
                               clutter_density=clutter_density(max(det.clutter_per_frame, 1e-6),
                                                               size))
 

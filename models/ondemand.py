@@ -107,7 +107,7 @@ class SimulatedAsker:
             return Answer(recs, sum(float(r.latency_s or 0.0) for r in recs), word)
         if isinstance(q, Choose):
             objs = [self._object_at(b, q.frame) for b in q.options]
-            j = s.choose(objs, s.intended(list(q.frames)))
+            j = s.choose(objs, s.placed_at(s.intended(list(q.frames)), q.frame))
             lat = s.lat(c.vlm.choice_latency_s, c.vlm.latency_cv)
             if j is None:
                 return Answer((), lat, "NO")

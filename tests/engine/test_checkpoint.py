@@ -99,7 +99,11 @@ def test_a_checkpoint_of_the_belief_before_the_facade_resumes_to_the_same_answer
             assert {n: v for n, v in new[k].items() if n in old[k]} == old[k]
         else:
             assert new[k] == old[k], k
+    # written before the particle set existed, it resumes with the particle set off, as it ran
+    assert "lookalikes" not in old["params"] and not b.params.lookalikes.enabled
+    assert new["params"]["lookalikes"]["enabled"] is False
+    assert Belief.from_state(new).params.lookalikes.enabled is False  # and stays so
     b.feed(r for r in log.records if isinstance(r, Detections) and r.frame > 20)
-    ref = Belief.from_log(log)
+    ref = Belief.from_log(log, params=b.params)
     assert b.posterior("Give me the ball").to_dict() == ref.posterior("Give me the ball").to_dict()
     assert b.explain("Give me the ball") == ref.explain("Give me the ball")

@@ -66,15 +66,20 @@ def test_colour_attribute_reads_colour_shares_with_a_floor(make_view):
 
 
 def test_left_ranks_plausible_tracks_by_x(make_view):
-    tracks = _tracks(make_view)  # centres x = 110, 210, 310, 410
+    tracks = _tracks(make_view)  # 20 px wide, centres x = 110, 210, 310, 410
     out = identity_loglik(tracks[::-1], Query("the left one", attributes=("left",)),
                           IdentityEvidence())
-    # ranks 0..3 from the left: 0.9 * 0.25 ** rank floored at 0.05 (0.9, 0.225, 0.05625, 0.05);
-    # the tracks were passed right to left
-    np.testing.assert_allclose(out["'left'"], np.log([0.05, 0.05625, 0.225, 0.9]), rtol=1e-12)
+    # 0.9 at the left, 0.9 exp(-gap / 0.5) for a gap in widths, floored at 0.01: the others are
+    # 5, 10 and 15 widths away (all at the floor); the tracks were passed right to left
+    np.testing.assert_allclose(out["'left'"], np.log([0.01, 0.01, 0.01, 0.9]), rtol=1e-12)
     right = identity_loglik(tracks, Query("the right one", attributes=("right",)),
                             IdentityEvidence())
-    np.testing.assert_allclose(right["'right'"], np.log([0.05, 0.05625, 0.225, 0.9]),
+    np.testing.assert_allclose(right["'right'"], np.log([0.01, 0.01, 0.01, 0.9]), rtol=1e-12)
+    # squeezed to 30 px apart (1.5 widths): 0.9, 0.9 e^-3, 0.9 e^-6 (0.0022: the floor)
+    close = [make_view(k, FRAMES, [100.0 + 30 * k, 100.0, 120.0 + 30 * k, 120.0])
+             for k in range(3)]
+    out = identity_loglik(close, Query("the left one", attributes=("left",)), IdentityEvidence())
+    np.testing.assert_allclose(out["'left'"], np.log([0.9, 0.9 * np.exp(-3.0), 0.01]),
                                rtol=1e-12)
 
 
@@ -83,9 +88,9 @@ def test_left_ranks_only_tracks_within_2_nats_of_the_best(make_view):
                                          {"cup": 1.0}])
     out = identity_loglik(tracks, Query("the left cup", object_class="cup",
                                         attributes=("left",)), IdentityEvidence())
-    # class word: log 1e-3 (-6.9) for the ball is more than 2 below the best (0): unranked, 0.05;
-    # the three others are ranked from the left: 0.9, 0.225, 0.05625
-    np.testing.assert_allclose(out["'left'"], np.log([0.05, 0.9, 0.225, 0.05625]), rtol=1e-12)
+    # class word: log 1e-3 (-6.9) for the ball is more than 2 below the best (0): unranked, at
+    # the floor though it is the leftmost; of the three others the leftmost gets 0.9
+    np.testing.assert_allclose(out["'left'"], np.log([0.01, 0.9, 0.01, 0.01]), rtol=1e-12)
 
 
 def test_class_answer_is_a_confusion_channel_with_the_cards_accuracy(make_view):
