@@ -188,22 +188,37 @@ class Belief:
     def holders(self, tracks: Sequence[TrackView] | None = None,
                 end_frame: int | None = None) -> dict[int, HolderBelief]:
         """Holder beliefs at ``end_frame`` (default the last frame) for every track not seen
-        there."""
+        there (the particle set's where the factored ones are ambiguous)."""
         tv = self.track_views() if tracks is None else tracks
+        end = self.video.current_frame if end_frame is None else int(end_frame)
+        return self._resolved(tv, self._factored_holders(tv, end), end)
+
+    def _factored_holders(self, tracks: Sequence[TrackView],
+                          end: int) -> dict[int, HolderBelief]:
+        """The factored belief's holders at ``end`` (:func:`~.containment.infer_holders`)."""
         cp = replace(self.params.containment, p_detect=self.cards.detector.p_detect,
                      occluder_accuracy=self.cards.occluder.accuracy,
                      p_run_lost=self.cards.tracker.p_lost)
         dense = np.asarray(self._tracks.dense_frames, dtype=np.int64)
-        end = self.video.current_frame if end_frame is None else int(end_frame)
-        factored = infer_holders(tv, dense, self.video.fps, cp,
-                                 occluders=self._evidence.occluders(),
-                                 hand_boxes=self._evidence.hand_boxes(),
-                                 end_frame=end, image_size=self.video.size,
-                                 run_losses=[(r.last_seen, r.lost, r.box)
-                                             for r in self._measurements.run_losses()])
-        return resolve_holders(tv, factored, self._tracks.frame_boxes, dense,
-                               end, particle_params=self._particle_params(),
-                               params=self.params.lookalikes)
+        return infer_holders(tracks, dense, self.video.fps, cp,
+                             occluders=self._evidence.occluders(),
+                             hand_boxes=self._evidence.hand_boxes(),
+                             end_frame=end, image_size=self.video.size,
+                             run_losses=[(r.last_seen, r.lost, r.box)
+                                         for r in self._measurements.run_losses()])
+
+    def _resolved(self, tracks: Sequence[TrackView], factored: Mapping[int, HolderBelief],
+                  end: int, only: Iterable[int] | None = None) -> dict[int, HolderBelief]:
+        """``factored`` with the ambiguous holders of the tracks ``only`` (default all) decided
+        by the particle set (:func:`~.lookalikes.resolve_holders`)."""
+        keep = set(factored) if only is None else set(only) & set(factored)
+        dense = np.asarray(self._tracks.dense_frames, dtype=np.int64)
+        out = dict(factored)
+        out.update(resolve_holders(tracks, {h: factored[h] for h in keep},
+                                   self._tracks.frame_boxes, dense, end,
+                                   particle_params=self._particle_params(),
+                                   params=self.params.lookalikes))
+        return out
 
     def _particle_params(self) -> ParticleParams | None:
         """The particle set's model from the cards: the tracker's switch and loss rates, the
@@ -274,13 +289,20 @@ class Belief:
             raise ValueError(f"posterior: field 'frame': {t} outside 0..{v.current_frame}")
         tracks, arr, segs, holders, parts = self._derived(t)
         readings = self._evidence.readings_for(q)
-        if len(readings) == 1:
-            post = self._answer(readings[0].query if q.alternatives else q, tracks, segs,
-                                holders, parts, clarified, t)
-        else:
-            post = mix_posteriors(q, [(r.p, self._answer(r.query, tracks, segs, holders, parts,
+
+        def answer(hs: Mapping[int, HolderBelief]) -> Posterior:
+            if len(readings) == 1:
+                return self._answer(readings[0].query if q.alternatives else q, tracks, segs,
+                                    hs, parts, clarified, t)
+            return mix_posteriors(q, [(r.p, self._answer(r.query, tracks, segs, hs, parts,
                                                          clarified, t))
                                       for r in readings], self.params.posterior.same_box_iou)
+
+        post = answer(holders)
+        resolved = self._with_particles(q, post, tracks, holders, t)
+        if resolved is not None:
+            holders = resolved
+            post = answer(holders)
         if q.count is not None:
             post = replace(post, answer_set=self._answer_set(q, readings, tracks, segs, holders,
                                                              parts, t))
@@ -288,6 +310,33 @@ class Belief:
         if frame is None or not (whole if smooth is None else smooth):
             return post
         return self._smoothed_boxes(post, tracks, t)
+
+    def _with_particles(self, q: Query, post: Posterior, tracks: Sequence[TrackView],
+                        factored: Mapping[int, HolderBelief],
+                        t: int) -> dict[int, HolderBelief] | None:
+        """The holders at ``t`` with the particle set's where it decides a hidden track this
+        query needs, ``None`` where it decides none (the factored answer stands).
+
+        A query needs the holders of the hidden tracks it may be answered with (target
+        ``p`` >= 0.01 under the factored holders) and, when it names a relation ("the cup with
+        the ball under it") or asks for a set, of every hidden track. Each track's particle
+        holders are computed once per state of the belief and frame."""
+        if not self.params.lookalikes.enabled or not factored:
+            return None
+        if q.relations or q.count is not None:
+            need = set(factored)
+        else:
+            need = {h for h in factored if post.target_p.get(h, 0.0) >= 0.01}
+        todo = [h for h in need if ("particles", t, h) not in self._cache]
+        if todo:
+            res = self._resolved(tracks, factored, t, only=todo)
+            for h in todo:
+                self._cache["particles", t, h] = res[h]
+        changed = {h: self._cache["particles", t, h] for h in need
+                   if self._cache["particles", t, h] is not factored[h]}
+        if not changed:
+            return None
+        return {**factored, **changed}
 
     def _derived(self, t: int) -> tuple[list[TrackView], dict[int, Arrival], list[Segment],
                                         dict[int, HolderBelief], dict[int, int]]:
@@ -309,7 +358,9 @@ class Belief:
                                      part_of({tv.id: tv for tv in tracks}, arr, self.video.fps))
         tracks, arr, segs, parts = self._cache["tracks"]
         if ("holders", t) not in self._cache:
-            self._cache["holders", t] = self.holders(tracks, end_frame=t)
+            # the factored holders; the particle set runs only for the hidden tracks a query
+            # needs (:meth:`_with_particles`)
+            self._cache["holders", t] = self._factored_holders(tracks, t)
         # fresh containers: the values are immutable records, the lists and maps the caller's
         return (list(tracks), dict(arr), list(segs), dict(self._cache["holders", t]),
                 dict(parts))
