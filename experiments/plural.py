@@ -16,8 +16,11 @@ A set is **right** when it has as many members as the truth and its members' box
 paired one to one with the truth members' answer boxes at IoU >= 0.7 (pixel-inclusive, the
 authors' scorer), so nothing extra is given and nothing is missing. Printed and written: the
 share of sets exactly right, member precision and recall, the share of requests parsed as
-plural, by the verb the scene repeats (``none``: members by class alone) and by count kind, the mean set ``p`` of right and wrong sets, and the ECE of
-the set ``p`` (10 bins).
+plural, by the verb the scene repeats (``none``: members by class alone) and by count kind, the
+mean set ``p`` of right and wrong sets, and the ECE of the set ``p`` (10 bins) and of its raw
+value before the engine's calibration map (``p_raw``; the map is fitted by
+``experiments.plural_calib`` on a corpus seed of its own). ``--rows PATH`` writes every answer's
+row.
 """
 
 from __future__ import annotations
@@ -94,6 +97,7 @@ def _answer(truth: Any, source: str, seed: int, parse: Any, cards: Any) -> dict[
     right, matched = score_set(boxes, qt.answer_boxes)
     return {"right": right, "matched": matched, "given": len(boxes),
             "truth": len(qt.answer_boxes), "p": None if s is None else s.p,
+            "p_raw": None if s is None else s.p_raw,
             "plural_parse": q.count is not None}
 
 
@@ -127,6 +131,7 @@ def _summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
     right = [r["right"] for r in rows]
     ps = np.array([r["p"] for r in rows if r["p"] is not None])
+    raw = np.array([r["p_raw"] for r in rows if r["p"] is not None])
     ys = np.array([float(r["right"]) for r in rows if r["p"] is not None])
     by = {}
     for key in ("kind", "count"):
@@ -142,7 +147,9 @@ def _summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "parsed_plural": pct([r["plural_parse"] for r in rows]),
             "mean_set_p_right": round(float(ps[ys == 1].mean()), 3) if (ys == 1).any() else None,
             "mean_set_p_wrong": round(float(ps[ys == 0].mean()), 3) if (ys == 0).any() else None,
-            "set_p_ece": round(ece(ps, ys), 3) if len(ps) else None, "by": by}
+            "set_p_ece": round(ece(ps, ys), 3) if len(ps) else None,
+            "set_p_raw_ece": round(ece(raw, ys), 3) if len(ps) else None,
+            "mean_set_p": round(float(ps.mean()), 3) if len(ps) else None, "by": by}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

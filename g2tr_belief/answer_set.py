@@ -32,14 +32,18 @@ class AnswerSet:
     ----------
     count : the request's ``Query.count`` (``"all"`` or ``k``).
     members : the set, most probable member first.
-    p : probability that the wanted objects are exactly ``members`` (module docstring).
+    p : probability that the wanted objects are exactly ``members``: ``p_raw`` through the
+        calibration map (:func:`g2tr_belief.plural.calibrated`).
     membership : track id -> ``m_j`` for every track (fragments not merged).
+    p_raw : that probability under the membership model (:mod:`g2tr_belief.plural`), before
+        the map; ``None`` when not given.
     """
 
     count: int | str
     members: tuple[Member, ...]
     p: float
     membership: Mapping[int, float]
+    p_raw: float | None = None
 
     def to_dicts(self) -> list[dict[str, object]]:
         """The ``answers`` list of ``g2tr ground --json``."""

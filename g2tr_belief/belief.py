@@ -376,11 +376,13 @@ class Belief:
             rq = replace(r.query, count=q.count) if len(readings) > 1 or q.alternatives else q
             mr = membership(rq, tracks, segs, holders,
                             ev.time_answers(ev.question_for(rq), self.cards), v.fps, v.n_frames,
-                            posterior=self.params.posterior, segments=self.params.segments)
+                            params=self.params.plural, posterior=self.params.posterior,
+                            segments=self.params.segments)
             for k, x in mr.items():
                 m[k] = m.get(k, 0.0) + r.p * x
         return answer_set(q.count if q.count is not None else "all", m, tracks, holders, frame,
-                          parts, same_box_iou=self.params.posterior.same_box_iou)
+                          parts, params=self.params.plural,
+                          same_box_iou=self.params.posterior.same_box_iou)
 
     def _answer(self, q: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
                 holders: Mapping[int, HolderBelief], parts: Mapping[int, int],

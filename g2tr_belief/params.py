@@ -8,6 +8,7 @@ from .arrival import ArrivalParams
 from .containment import ContainmentParams
 from .interaction import SegmentParams
 from .lookalikes import LookalikeParams
+from .plural import PluralParams
 from .posterior import PosteriorParams
 from .stitching import StitchParams
 from .tracking.tracker import TrackerParams
@@ -35,3 +36,5 @@ class BeliefParams:
     arrival: ArrivalParams = field(default_factory=ArrivalParams)
     # the particle set where the factored holders are ambiguous (lookalikes.py)
     lookalikes: LookalikeParams = field(default_factory=LookalikeParams)
+    # plural requests' membership model, count prior and set p map (plural.py)
+    plural: PluralParams = field(default_factory=PluralParams)

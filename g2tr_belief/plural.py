@@ -81,7 +81,8 @@ from .posterior import PosteriorParams, _contains_loglik, _words_match
 from .query import ALL, Query
 from .verbs import VerbTable, default_table
 
-__all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "time_lr",
+__all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "calibrated",
+           "count_weights", "time_lr",
            "visited", "trips", "stops", "lean", "tilt_lr", "tilts"]
 
 
@@ -94,6 +95,11 @@ class PluralParams:
     unknown: float = 0.5  # fit of a word to a track with no evidence for or against it
     partner_floor: float = 0.05  # least partner fit (the partner misread)
     single_weight: float = 0.05  # prior weight of one member for "all" (two or more: 1), assumed
+    # the set p's calibration map sigmoid(calib_a logit(p) + calib_b) (calibrated): fitted by
+    # python -m experiments.plural_calib --pairs 150 --seeds 2 --corpus-seed 1 (simulated
+    # models; experiments/results/plural_calib.json); (1, 0) is the identity up to a clip
+    calib_a: float = 0.3
+    calib_b: float = 1.3
     same_object_frames: int = 2  # fragments of one object share at most this many seen frames
     beside_sizes: float = 0.4  # gap, in the mover's sizes, at which it stands beside another
     dwell_s: float = 1.0  # s: dwell beside an object that makes a stop there likely (1 - 1/e)
@@ -718,6 +724,17 @@ def count_weights(n: int, pp: PluralParams) -> NDArray[np.float64]:
     return w
 
 
+def calibrated(p: float, pp: PluralParams) -> float:
+    """The set's ``p`` through its calibration map ``sigmoid(calib_a * logit(p) + calib_b)``,
+    ``p`` clipped to ``[1e-3, 1 - 1e-3]`` first (the fit's clip): the membership model takes
+    the events of one object as independent and its tracks' readings at their face value, so
+    its ``p`` is a ranking more than a frequency; the map, fitted on a corpus of its own,
+    makes it one."""
+    q = min(max(p, 1e-3), 1.0 - 1e-3)
+    z = pp.calib_a * math.log(q / (1.0 - q)) + pp.calib_b
+    return 1.0 / (1.0 + math.exp(-z))
+
+
 def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackView],
                holders: Mapping[int, HolderBelief], frame: int,
                parts: Mapping[int, int] | None = None, params: PluralParams | None = None,
@@ -758,5 +775,6 @@ def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackV
     members = tuple(Member(id=f"t{k}", p=psd[k], box=boxes[k],
                            carrier=None if carriers[k] == GONE else f"t{carriers[k]}")
                     for k in chosen)
-    return AnswerSet(count=count, members=members, p=float(min(p_set, 1.0)),
-                     membership=dict(m))
+    raw = float(min(p_set, 1.0))
+    return AnswerSet(count=count, members=members, p=calibrated(raw, pp), membership=dict(m),
+                     p_raw=raw)

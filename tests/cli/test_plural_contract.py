@@ -57,7 +57,10 @@ def test_plural_request_adds_answers_and_keeps_the_contract_keys(capsys):
         [70, 70, 130, 130], [270, 270, 330, 330], [470, 70, 530, 130]]
     assert [a["p"] for a in d["answers"]] == [1.0, 1.0, 1.0]
     assert d["box"] == d["answers"][0]["box"] and d["p"] == d["answers"][0]["p"]
-    assert d["answers_p"] == 1.0
+    # the set's p is its raw 1 through the calibration map (PluralParams.calib_a, calib_b)
+    from g2tr_belief.plural import PluralParams, calibrated
+
+    assert d["answers_p"] == calibrated(1.0, PluralParams())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -12,7 +12,14 @@ from g2tr_belief.interaction import verb_likelihood
 from g2tr_belief.likelihoods import EventTimeCard
 from g2tr_belief.observations import Detections, EventTime, ObservationLog, VideoInfo
 from g2tr_belief.history import TrackView
-from g2tr_belief.plural import PluralParams, _exactly_k, _merge_fragments, answer_set, time_lr
+from g2tr_belief.plural import (
+    PluralParams,
+    _exactly_k,
+    _merge_fragments,
+    answer_set,
+    calibrated,
+    time_lr,
+)
 from g2tr_belief.posterior import PosteriorParams
 from g2tr_belief.query import ALL, Query, parse_count, parse_instruction
 
@@ -167,7 +174,7 @@ def test_answer_set_of_a_hand_built_log():
     assert s.membership == pytest.approx(m, rel=1e-12)
     # p(set) = w(|S|) prod_S m_j prod_rest (1 - m_j) over that sum for every set (enumerated)
     inside = {int(x.id[1:]) for x in s.members}
-    assert s.p == pytest.approx(brute_set_p(m, inside), rel=1e-12)
+    assert s.p_raw == pytest.approx(brute_set_p(m, inside), rel=1e-12)
     d = post.to_dict()
     assert d["answers"] == [x.to_dict() for x in s.members]
     assert d["box"] == list(s.members[0].box) and d["p"] == s.members[0].p
@@ -182,7 +189,7 @@ def test_count_two_takes_the_two_most_probable_and_conditions_on_two():
     ranked = sorted(m, key=lambda k: -m[k])
     assert {int(x.id[1:]) for x in s.members} == set(ranked[:2])
     joint = m[ranked[0]] * m[ranked[1]] * (1 - m[ranked[2]])
-    assert s.p == pytest.approx(joint / _exactly_k(list(m.values()), 2), rel=1e-12)
+    assert s.p_raw == pytest.approx(joint / _exactly_k(list(m.values()), 2), rel=1e-12)
 
 
 def test_a_missed_time_answer_costs_one_minus_recall_not_more():
@@ -196,18 +203,18 @@ def test_a_missed_time_answer_costs_one_minus_recall_not_more():
     # ... yet "all the cups" presumes two or more (one weighs single_weight): the two likeliest
     top = sorted(m, key=lambda k: -m[k])[:2]
     assert [x.id for x in post.answer_set.members] == [f"t{k}" for k in top]
-    assert post.answer_set.p == pytest.approx(brute_set_p(m, set(top)), rel=1e-12)
+    assert post.answer_set.p_raw == pytest.approx(brute_set_p(m, set(top)), rel=1e-12)
     # a higher weight of one member (above m / (1 - m) of the second's odds) answers one
     one = PluralParams(single_weight=0.99)
     s1 = answer_set(ALL, m, b.track_views(), {}, 0, params=one)
     assert [x.id for x in s1.members] == [f"t{top[0]}"]
-    assert s1.p == pytest.approx(brute_set_p(m, {top[0]}, one), rel=1e-12)
+    assert s1.p_raw == pytest.approx(brute_set_p(m, {top[0]}, one), rel=1e-12)
 
 
 def test_plural_by_class_alone_is_every_track_of_the_class():
     b = Belief.from_log(three_cups_log())
     s = b.posterior("Give me all the cups").answer_set
-    assert [x.p for x in s.members] == [1.0, 1.0, 1.0] and s.p == 1.0
+    assert [x.p for x in s.members] == [1.0, 1.0, 1.0] and s.p_raw == 1.0
     # no track was ever called a ball: the one the request presumes has membership 0
     assert b.posterior("Give me all the balls").answer_set.members[0].p == 0.0
 
@@ -235,3 +242,15 @@ def test_two_held_tracks_seen_in_interleaved_spans_are_two_members():
     # not held (each its own box): interleaved spans of one object seen in turn still merge
     by_id = {0: _view(0, list(range(0, 51, 6))), 1: _view(1, [19, 20, 23])}
     assert list(_merge_fragments(m, {0: box, 1: box}, by_id, pp, 0.9)) == [0]
+
+
+def test_the_set_p_is_its_raw_value_through_the_calibration_map():
+    b = Belief.from_log(three_cups_log())
+    s = b.posterior("Give me all the cups I moved").answer_set
+    pp = PluralParams()
+    z = pp.calib_a * math.log(s.p_raw / (1 - s.p_raw)) + pp.calib_b
+    assert s.p == pytest.approx(1 / (1 + math.exp(-z)), rel=1e-12)
+    # the identity map (1, 0) leaves it as it is, up to the clip to [1e-3, 1 - 1e-3]
+    one = PluralParams(calib_a=1.0, calib_b=0.0)
+    assert calibrated(0.37, one) == pytest.approx(0.37, rel=1e-12)
+    assert calibrated(1.0, one) == pytest.approx(1 - 1e-3, rel=1e-12)
