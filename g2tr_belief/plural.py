@@ -422,8 +422,18 @@ def _roles(seg: Segment, query: Query,
     """Which tracks play the asked role in ``seg``, each with its own chance (not a share: a
     bottle carried to two cups in one motion poured into both). For a receiver beside the path
     (``beside``, the target role) the chance is :func:`_receivers`'s; otherwise the role
-    distribution's (:func:`~g2tr_belief.interaction.role_distribution`)."""
-    roles = role_distribution(seg, query.verb, query.role, table=table)
+    distribution's (:func:`~g2tr_belief.interaction.role_distribution`), except that a vanish
+    under a verb whose row reads it reversed (cover: ``covered_reads_reversed``) has the
+    vanished track as its target, as the row says."""
+    t = table or default_table()
+    row = None if query.verb is None else t.row(query.verb)
+    if query.role == "target" and seg.kind == "vanish" and row is not None and \
+            row.covered_reads_reversed:
+        # the verb table's reading of a vanish for cover: the vanished track is the covered
+        # target, the cup over it the object (role_distribution hands the target role to the
+        # partners first, whenever the row names no partner kinds)
+        return {seg.track: 1.0}
+    roles = role_distribution(seg, query.verb, query.role, table=t)
     if beside is None:
         return roles
     out = {k: v[0] for k, v in beside.items()}

@@ -3,6 +3,7 @@ recomputed by hand from the module's formulas (g2tr_belief/plural.py)."""
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -254,3 +255,19 @@ def test_the_set_p_is_its_raw_value_through_the_calibration_map():
     one = PluralParams(calib_a=1.0, calib_b=0.0)
     assert calibrated(0.37, one) == pytest.approx(0.37, rel=1e-12)
     assert calibrated(1.0, one) == pytest.approx(1 - 1e-3, rel=1e-12)
+
+
+def test_a_vanish_under_cover_has_the_vanished_track_as_its_target():
+    # "the things I covered": an apple vanishing under cup 2 is the covered one, the cup not
+    from g2tr_belief.interaction import Segment
+    from g2tr_belief.plural import _roles
+
+    seg = Segment(track=0, start=36, end=42, kind="vanish", displacement=0.0, path=0.0,
+                  reversals=0, aspect_change=0.0, size=40.0, partners={2: 1.0},
+                  partner_kind="into")
+    q = Query(instruction="Take all the things I covered", verb="cover", role="target",
+              count=ALL)
+    assert _roles(seg, q, None, None) == {0: 1.0}
+    # the object role keeps the role distribution's reading: the cup over it covered it
+    assert max(_roles(seg, replace(q, role="object"), None, None).items(),
+               key=lambda kv: kv[1])[0] == 2
