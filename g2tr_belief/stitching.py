@@ -127,7 +127,7 @@ def _handover_distance(a: TrackView, b: TrackView, max_size_ratio: float = 1.6,
 
 def _handover_batch(tracks: Sequence[TrackView],
                     shape: Sequence[tuple[NDArray[np.float64], float]],
-                    pairs: Sequence[tuple[int, int]], max_rows: int = 1 << 20) -> list[float]:
+                    pairs: Sequence[tuple[int, int]], max_rows: int = 1 << 18) -> list[float]:
     """:func:`_handover_distance` of each pair ``(i, j)`` of ``tracks`` (both seen, sizes
     within the ratio), every row of every pair at once (up to ``max_rows`` rows a pass): the
     same arithmetic row by row, so the same numbers."""
@@ -458,32 +458,49 @@ def attach_orphans(views: Sequence[TrackView], frame_boxes: Mapping[int, NDArray
     fin = np.isfinite(ec).all(axis=1) & np.isfinite(eref)
     ef, ev, ec, eref = ef[fin], ev[fin], ec[fin], eref[fin]
     # 2. each (frame, view) against the boxes measured at its frame whose centre's x lies
-    # within reach (a margin over the exact test below)
+    # within reach (a margin over the exact test below); many pairs: a frame's boxes sorted by
+    # centre x first, and the frames taken in runs of at most _PAIRS pairs
     uf = np.unique(ef)
     bx, lo_f, hi_f = _frame_rows(frame_boxes, uf)
     er = np.searchsorted(uf, ef)
-    lo, hi = lo_f[er], hi_f[er]
-    n = hi - lo
-    pj = _ranges(lo, hi)
     ref_c = np.maximum(eref, 1e-6)
     reach = p.attach_sizes * ref_c * (1 + 1e-6) + 1e-3
-    dx = (bx[:, 0][pj] + bx[:, 2][pj]) / 2 - np.repeat(ec[:, 0], n)
-    within = np.flatnonzero(np.abs(dx) <= np.repeat(reach, n))
-    pe = np.repeat(np.arange(len(ef)), n)[within]
-    pj = pj[within]
-    # 3. the exact tests of each pair: distance in the view's sizes, then the size ratio
-    bc = box_centre(bx[pj])
-    d = np.hypot(bc[:, 0] - ec[pe, 0], bc[:, 1] - ec[pe, 1]) / ref_c[pe]
-    near = d <= p.attach_sizes
-    pe, pj, d = pe[near], pj[near], d[near]
-    bsz = np.sqrt(np.maximum((bx[pj, 2] - bx[pj, 0]) * (bx[pj, 3] - bx[pj, 1]), 1e-9))
-    ratio = np.abs(np.log(np.maximum(bsz, 1e-6) / ref_c[pe]))
     lim = math.log(p.attach_size_ratio)
-    close = np.flatnonzero(np.abs(ratio - lim) <= 1e-9 * max(abs(lim), 1.0))
-    for m in close.tolist():  # at the threshold, the scalar log decides as it did
-        ratio[m] = abs(math.log(max(float(bsz[m]), 1e-6) / max(float(eref[pe[m]]), 1e-6)))
-    fits = ~(ratio > lim)
-    pe, pj, d = pe[fits], pj[fits], d[fits]
+    n_all = hi_f[er] - lo_f[er]
+    if int(n_all.sum()) <= _PAIRS:
+        chunks, sort_x = [np.arange(len(ef))], False
+    else:
+        by_f = np.argsort(er, kind="stable")
+        per_f = np.bincount(er, weights=n_all, minlength=len(uf))
+        group = (np.cumsum(per_f) - per_f) // _PAIRS  # frames in runs of about _PAIRS pairs
+        cut = np.flatnonzero(np.diff(group[er[by_f]])) + 1
+        chunks, sort_x = np.split(by_f, cut), True
+    got: list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64]]] = []
+    for idx in chunks:
+        if not sort_x:
+            lo, hi = lo_f[er[idx]], hi_f[er[idx]]
+            n = hi - lo
+            pj = _ranges(lo, hi)
+            dx = (bx[:, 0][pj] + bx[:, 2][pj]) / 2 - np.repeat(ec[idx, 0], n)
+            within = np.flatnonzero(np.abs(dx) <= np.repeat(reach[idx], n))
+            pe = idx[np.repeat(np.arange(len(idx)), n)[within]]
+            pj = pj[within]
+        else:
+            pe, pj = _near_in_x(bx, lo_f, hi_f, er[idx], ec[idx, 0], reach[idx])
+            pe = idx[pe]
+        # 3. the exact tests of each pair: distance in the view's sizes, then the size ratio
+        bc = box_centre(bx[pj])
+        d = np.hypot(bc[:, 0] - ec[pe, 0], bc[:, 1] - ec[pe, 1]) / ref_c[pe]
+        near = d <= p.attach_sizes
+        pe, pj, d = pe[near], pj[near], d[near]
+        bsz = np.sqrt(np.maximum((bx[pj, 2] - bx[pj, 0]) * (bx[pj, 3] - bx[pj, 1]), 1e-9))
+        ratio = np.abs(np.log(np.maximum(bsz, 1e-6) / ref_c[pe]))
+        close = np.flatnonzero(np.abs(ratio - lim) <= 1e-9 * max(abs(lim), 1.0))
+        for m in close.tolist():  # at the threshold, the scalar log decides as it did
+            ratio[m] = abs(math.log(max(float(bsz[m]), 1e-6) / max(float(eref[pe[m]]), 1e-6)))
+        fits = ~(ratio > lim)
+        got.append((pe[fits], pj[fits], d[fits]))
+    pe, pj, d = (np.concatenate([g[k] for g in got]) for k in range(3))
     if not len(pj):
         return list(views)
     # the nearest view takes a box, the first in the list among equally near ones
@@ -536,6 +553,39 @@ def _median_size(v: TrackView) -> float:
     return float(np.median(np.sqrt(np.prod(box_size(v.seen_boxes), axis=1))))
 
 
+_PAIRS = 1 << 18  # (frame, view) and box pairs measured in one pass at most (memory)
+
+
+def _near_in_x(bx: NDArray[np.float64], lo_f: NDArray[np.int64], hi_f: NDArray[np.int64],
+               er: NDArray[np.int64], cx: NDArray[np.float64], reach: NDArray[np.float64]
+               ) -> tuple[NDArray[np.intp], NDArray[np.int64]]:
+    """The pairs (entry, box row) of entries at frame ranks ``er`` (a run of frames) whose box
+    at that frame has its centre's x within ``reach`` of ``cx``: the frames' boxes sorted by
+    frame then centre x, each entry's candidates one range of that order (boxes whose centre
+    is not finite are never within reach), then the test itself."""
+    r0, r1 = int(er.min()), int(er.max())
+    rows = _ranges(lo_f[r0:r1 + 1], hi_f[r0:r1 + 1])
+    bcx = (bx[rows, 0] + bx[rows, 2]) / 2
+    rank = np.repeat(np.arange(r1 - r0 + 1), hi_f[r0:r1 + 1] - lo_f[r0:r1 + 1])
+    fin = np.isfinite(bcx)
+    if not fin.any():
+        return np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.int64)
+    rows, bcx, rank = rows[fin], bcx[fin], rank[fin]
+    cmin, cmax = float(bcx.min()), float(bcx.max())
+    span = 2.0 ** math.ceil(math.log2(cmax - cmin + 4.0))  # a frame's keys never reach the next
+    key = rank * span + (bcx - cmin)
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    q = (er - r0) * span
+    lo = np.searchsorted(key, q + np.clip(cx - reach - cmin, -0.5, cmax - cmin + 0.5), "left")
+    hi = np.searchsorted(key, q + np.clip(cx + reach - cmin, -0.5, cmax - cmin + 0.5), "right")
+    n = np.maximum(hi - lo, 0)
+    pj = rows[order[_ranges(lo, hi)]]
+    dx = (bx[:, 0][pj] + bx[:, 2][pj]) / 2 - np.repeat(cx, n)
+    within = np.flatnonzero(np.abs(dx) <= np.repeat(reach, n))
+    return np.repeat(np.arange(len(er)), n)[within], pj[within]
+
+
 def _taken(boxes: NDArray[np.float64], frames: NDArray[np.int64], views: Sequence[TrackView],
            min_iou: float) -> NDArray[np.bool_]:
     """Whether each box (N, 4), finite, at ``frames`` (N,) increasing, has IoU at least
@@ -580,16 +630,21 @@ def _taken(boxes: NDArray[np.float64], frames: NDArray[np.int64], views: Sequenc
     # rows overlapping a box have x1 < box x2 and x1 > box x1 - their width >= box x1 - wmax
     lo = np.searchsorted(key, rank * span + (boxes[:, 0] - wmax - 1.0 - xmin), side="left")
     hi = np.searchsorted(key, rank * span + (boxes[:, 2] + 1.0 - xmin), side="right")
-    n = np.maximum(hi - lo, 0)
-    pb = np.repeat(np.arange(len(boxes)), n)
-    pr = _ranges(lo, hi)
-    # and x2 > box x1, y1 < box y2, y2 > box y1 (with a margin: the IoU below decides)
-    ov = np.flatnonzero((rb[:, 2][pr] > np.repeat(boxes[:, 0] - 1.0, n))
-                        & (rb[:, 1][pr] < np.repeat(boxes[:, 3] + 1.0, n))
-                        & (rb[:, 3][pr] > np.repeat(boxes[:, 1] - 1.0, n)))
-    pb, pr = pb[ov], pr[ov]
-    hit = _iou_pairs(boxes[pb], rb[pr]) >= min_iou
-    out[pb[hit]] = True
+    n_all = np.maximum(hi - lo, 0)
+    # the boxes in runs of at most _PAIRS pairs (one run unless there are many)
+    ends = np.cumsum(n_all)
+    cut = np.flatnonzero(np.diff(ends // _PAIRS)) + 1 if int(ends[-1]) > _PAIRS else []
+    for sel in np.split(np.arange(len(boxes)), cut):
+        bb, n = boxes[sel], n_all[sel]
+        pb = np.repeat(np.arange(len(sel)), n)
+        pr = _ranges(lo[sel], hi[sel])
+        # and x2 > box x1, y1 < box y2, y2 > box y1 (with a margin: the IoU below decides)
+        ov = np.flatnonzero((rb[:, 2][pr] > np.repeat(bb[:, 0] - 1.0, n))
+                            & (rb[:, 1][pr] < np.repeat(bb[:, 3] + 1.0, n))
+                            & (rb[:, 3][pr] > np.repeat(bb[:, 1] - 1.0, n)))
+        pb, pr = pb[ov], pr[ov]
+        hit = _iou_pairs(bb[pb], rb[pr]) >= min_iou
+        out[sel[pb[hit]]] = True
     return out
 
 

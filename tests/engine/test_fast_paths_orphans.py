@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+import g2tr_belief.stitching as stitching
 import g2tr_belief.track_store as track_store
 from g2tr_belief import Belief, Detections, VideoInfo, read_log
 from g2tr_belief.geometry import box_centre, iou_matrix
@@ -121,13 +122,17 @@ class _Both:
         return got
 
 
-@pytest.mark.parametrize("motion,objects,frames,changed",
-                         [("table", 10, 900, 0), ("table", 30, 600, 1), ("table", 100, 300, 1),
-                          ("drift", 10, 1500, 1)])
+@pytest.mark.parametrize("motion,objects,frames,changed,pairs",
+                         [("table", 10, 900, 0, 1 << 18), ("table", 30, 600, 1, 1 << 18),
+                          ("table", 100, 300, 1, 1 << 18), ("drift", 10, 1500, 1, 1 << 18),
+                          ("table", 100, 300, 1, 5000), ("drift", 10, 1500, 1, 500)])
 def test_orphans_on_bench_streams_equal_the_per_frame_code(monkeypatch: pytest.MonkeyPatch,
                                                            motion: str, objects: int,
-                                                           frames: int, changed: int) -> None:
+                                                           frames: int, changed: int,
+                                                           pairs: int) -> None:
     from experiments.bench import IMAGE_H, IMAGE_W, stream_frames
+
+    monkeypatch.setattr(stitching, "_PAIRS", pairs)  # below the default: runs of frames
 
     both = _Both()
     monkeypatch.setattr(track_store, "attach_orphans", both)
@@ -184,7 +189,12 @@ def _rub_scene(rng: np.random.Generator, n_obj: int, n_frames: int, step_every: 
     return views, fb, stepped
 
 
-def test_orphans_on_random_scenes_equal_the_per_frame_code(rng: np.random.Generator) -> None:
+@pytest.mark.parametrize("pairs", [1 << 18, 16, 300])
+def test_orphans_on_random_scenes_equal_the_per_frame_code(rng: np.random.Generator,
+                                                           monkeypatch: pytest.MonkeyPatch,
+                                                           pairs: int) -> None:
+    # pairs: a pass's most pairs (below the default: runs of frames, boxes sorted by x)
+    monkeypatch.setattr(stitching, "_PAIRS", pairs)
     changed = 0
     for trial in range(60):
         n_obj, n_frames = int(rng.integers(1, 9)), int(rng.integers(2, 160))

@@ -242,3 +242,17 @@ def test_event_groups_equal_the_leader_loop(rng: np.random.Generator) -> None:
         handover = int(rng.integers(0, 8))
         assert _event_groups(n_frames, segs, order, overlap, handover) == \
             _groups_loop(n_frames, segs, order, overlap, handover)
+
+
+def test_handover_batch_in_small_passes_equals_each_pair(rng: np.random.Generator) -> None:
+    from g2tr_belief.stitching import _handover_batch
+
+    for _ in range(20):
+        tracks = _fragments(rng, int(rng.integers(1, 5)), int(rng.choice([40, 300])))
+        shape = [_centres_and_size(t) for t in tracks]
+        pairs = [(i, j) for i in range(len(tracks)) for j in range(i + 1, len(tracks))
+                 if abs(math.log(shape[i][1] / shape[j][1])) <= math.log(1.6)]
+        want = [_handover_distance_all_rows(tracks[i], tracks[j], 1.6, (shape[i], shape[j]))
+                for i, j in pairs]
+        for rows in (1, 7, 1 << 18):
+            assert _handover_batch(tracks, shape, pairs, max_rows=rows) == want
