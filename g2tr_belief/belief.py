@@ -37,7 +37,7 @@ from .containment import HolderBelief, containment_graph, infer_holders
 from .evidence import EvidenceState, EvidenceStore
 from .explain import format_explanation
 from .history import TrackView
-from .identity import identity_loglik
+from .identity import choice_windows, identity_loglik
 from .interaction import Segment, extract_segments
 from .likelihoods import Cards
 from .lookalikes import resolve_holders
@@ -390,14 +390,15 @@ class Belief:
         """The posterior of one reading, at ``frame`` (default the current frame)."""
         ev, v = self._evidence, self.video
         frame = v.current_frame if frame is None else frame
-        ident = identity_loglik(tracks, q, ev.identity(self.cards))
+        iev = ev.identity(self.cards)
+        ident = identity_loglik(tracks, q, iev)
         ident.update(clarify_loglik(tracks, clarified))
         return answer_query(
             q, tracks, segs, ident,
             ev.time_loglik(ev.question_for(q), self.cards, v.fps, v.n_frames), holders,
             frame=frame, n_frames=v.n_frames, fps=v.fps, params=self.params.posterior,
             sub_time_ll=ev.relation_time_logliks(q, self.cards, v.fps, v.n_frames),
-            parts=parts)
+            parts=parts, shown=choice_windows(iev, v.fps))
 
     def _smoothed_boxes(self, post: Posterior, tracks: Sequence[TrackView], t: int) -> Posterior:
         """``post`` with each candidate's box at ``t`` from its carrier's smoothed track (where

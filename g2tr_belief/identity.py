@@ -170,8 +170,7 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                     matched[k] = opt
         if side_rank is not None and query.verb is None:
             matched = _by_rank_then(matched, tracks, side_rank, ch.frame, ip.seen_within)
-        out[f"choice of option {ch.chosen} at frame {ch.frame} ({ch.source}) #{i}"] = \
-            choice_loglik(matched, ch.chosen, len(ch.options), chcard)
+        out[choice_name(i, ch)] = choice_loglik(matched, ch.chosen, len(ch.options), chcard)
     for i, (det, dcard) in enumerate(ev.phrases):
         # A phrase that is only a class word ("cup") says which objects are cups, which the
         # detector stream already tells; a referring expression ("the yellow cube in the middle")
@@ -204,6 +203,27 @@ def identity_loglik(tracks: Sequence[TrackView], query: Query, ev: IdentityEvide
                 per_box.append(choice_loglik(m, 0, n_opts, card_c))
         ll = logsumexp(np.array(per_box), axis=0) - np.log(len(per_box))
         out[f"referring phrase '{det.phrase}' at frame {det.frame} ({det.source}) #{i}"] = ll
+    return out
+
+
+def choice_name(i: int, ch: Choice) -> str:
+    """The name of the ``i``-th choice's term in :func:`identity_loglik`'s output."""
+    return f"choice of option {ch.chosen} at frame {ch.frame} ({ch.source}) #{i}"
+
+
+def choice_windows(ev: IdentityEvidence, fps: float) -> dict[str, tuple[int, int, float]]:
+    """Per choice term: the frames the chooser was shown (``extra["shown"]`` where the
+    record has it, else a second either side of its frame) and ``log(1 / options)``, its
+    likelihood when those frames showed another event than the one asked about."""
+    out: dict[str, tuple[int, int, float]] = {}
+    pad = max(1, int(round(fps)))
+    for i, (ch, _card) in enumerate(ev.choices):
+        shown = ch.extra.get("shown") if isinstance(ch.extra, Mapping) else None
+        if isinstance(shown, (list, tuple)) and len(shown) == 2:
+            lo, hi = int(shown[0]), int(shown[1])
+        else:
+            lo, hi = ch.frame - pad, ch.frame + pad
+        out[choice_name(i, ch)] = (lo, hi, -math.log(max(len(ch.options), 1)))
     return out
 
 

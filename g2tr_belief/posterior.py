@@ -637,9 +637,28 @@ def _sub_event(query: Query, segs: Sequence[Segment], ids: Sequence[int],
     return sub
 
 
+def _shown_terms(segs: Sequence[Segment], framed: Mapping[str, tuple[int, int, float]],
+                 contributions: Mapping[str, NDArray[np.float64]], n: int,
+                 n_frames: int) -> NDArray[np.float64]:
+    """``(len(segs) + 1, n)``: the framed answers' log-likelihood per segment and track: the
+    answer's own term where the segment lies in the frames shown, its "another event" value
+    elsewhere; the last row (the event is none of the segments, any frame) mixes the two by the
+    share of the video shown."""
+    out = np.zeros((len(segs) + 1, n))
+    for k, (lo, hi, other) in framed.items():
+        term = np.asarray(contributions[k], dtype=np.float64)
+        for si, s in enumerate(segs):
+            out[si] += term if (s.start <= hi and s.end >= lo) else other
+        share = min(max((hi - lo + 1) / max(n_frames, 1), 0.0), 1.0)
+        out[-1] += np.logaddexp(math.log(share) + term if share > 0 else -np.inf,
+                                math.log1p(-share) + other if share < 1 else -np.inf)
+    return out
+
+
 def _event_joint(query: Query, segs: Sequence[Segment], seg_lp: NDArray[np.float64],
                  ids: Sequence[int], id_ll: NDArray[np.float64], unseen_ll: float,
-                 none_lp: float, p: PosteriorParams, table: VerbTable | None
+                 none_lp: float, p: PosteriorParams, table: VerbTable | None,
+                 per_seg: NDArray[np.float64] | None = None
                  ) -> tuple[NDArray[np.float64], float, NDArray[np.float64], float,
                             NDArray[np.float64]]:
     """The joint ``log p(j, s)`` normalised and marginalised: ``(log p(j) per track, log p(unseen),
@@ -656,10 +675,12 @@ def _event_joint(query: Query, segs: Sequence[Segment], seg_lp: NDArray[np.float
     for si, s in enumerate(segs):
         for k, q in role_distribution(s, query.verb, query.role, table=table).items():
             if k in index and q > 0:
+                extra = 0.0 if per_seg is None else float(per_seg[si, index[k]])
                 joint.append((si, index[k], seg_lp[si] + math.log(q) + id_ll[index[k]]
-                              + lp_seen))
+                              + extra + lp_seen))
     for i in range(n):
-        joint.append((-1, i, none_lp - math.log(n) + id_ll[i] + lp_seen))
+        extra = 0.0 if per_seg is None else float(per_seg[-1, i])
+        joint.append((-1, i, none_lp - math.log(n) + id_ll[i] + extra + lp_seen))
     joint.append((-1, n, none_lp + unseen_ll + lp_unseen))
     jl = np.array([x[2] for x in joint])
     if not np.isfinite(jl).any():
@@ -919,10 +940,16 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                  params: PosteriorParams | None = None,
                  sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None,
                  parts: Mapping[int, int] | None = None,
-                 table: VerbTable | None = None) -> Posterior:
+                 table: VerbTable | None = None,
+                 shown: Mapping[str, tuple[int, int, float]] | None = None) -> Posterior:
     """The posterior of ``query`` given everything the belief holds (see the module docstring).
 
-    ``table`` is the verb table (:mod:`g2tr_belief.verbs`; the shipped one by default)."""
+    ``table`` is the verb table (:mod:`g2tr_belief.verbs`; the shipped one by default).
+    ``shown`` names the contributions that are a chooser's answers about frames it was shown,
+    with those frames ``(first, last)`` and the answer's log-likelihood had they shown another
+    event (:func:`~g2tr_belief.identity.choice_windows`): for a query with a verb, such an
+    answer is about the asked event only where the event lies in those frames, so it enters the
+    joint per segment rather than as evidence on the track alone."""
     p = params or PosteriorParams()
     by_id = {tv.id: tv for tv in tracks}
     ids = [tv.id for tv in tracks]
@@ -961,8 +988,11 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         seg_lp = _sum_terms(seg_terms) if segs else np.zeros(0)
         # "none of the segments": the target is any track, the event any frame
         none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
+        framed = {k: w for k, w in (shown or {}).items() if k in contributions}
+        per_seg = _shown_terms(segs, framed, contributions, n, n_frames) if framed else None
+        joint_id = id_ll - sum((contributions[k] for k in framed), np.zeros(n))
         target_lp, unseen_lp, seg_mass, none_mass, joint_st = _event_joint(
-            query, segs, seg_lp, ids, id_ll, unseen_ll, none_lp, p, table)
+            query, segs, seg_lp, ids, joint_id, unseen_ll, none_lp, p, table, per_seg)
         seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]
         if segs:
             seg_terms.append(("identity", _identity_term(segs, query, ids, id_ll, table)))

@@ -115,7 +115,8 @@ class SimulatedAsker:
                          question=f"Which object is it: {q.instruction}? Return the object "
                                   f"label number, or NO.",
                          options=np.array(q.options, dtype=float).reshape(-1, 4), chosen=j,
-                         latency_s=lat, extra={STEP: "choose", "reply": f"Object {j + 1}"})
+                         latency_s=lat, extra={STEP: "choose", "reply": f"Object {j + 1}",
+                                               "shown": [int(min(q.frames)), int(max(q.frames))]})
             return Answer((ch,), lat, f"Object {j + 1}")
         if isinstance(q, Ground):
             raw = s.ground(q.phrase, q.frame)

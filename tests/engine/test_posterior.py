@@ -182,3 +182,31 @@ def test_the_last_thing_i_touched_is_the_last_interaction_of_any_shape():
     z = 0.98 + 0.05 * 0.98 + 0.02
     assert last.target_p[1] == pytest.approx((0.98 + 0.0098) / z, rel=1e-12)
     assert first.target_p[0] == pytest.approx((0.98 + 0.0098) / z, rel=1e-12)
+
+
+def test_a_choice_counts_for_the_event_it_was_shown():
+    # A moved at frames 20-29, B at 70-79; the chooser, shown frames 65-85 (B's move, not A's),
+    # picked A's box (accuracy 0.9 over two options). If B's move is the event, the chooser
+    # meant B and erred (0.1); if A's move is, it was shown another event and its answer says
+    # nothing (1/2); if neither, the event lies in the 21 frames shown with probability 0.21
+    tracks = [still(0, 100), still(1, 300)]
+    segs = [moved(0, 20, 29), moved(1, 70, 79)]
+    q = Query("the thing I moved", verb="move")
+    term = np.log([0.9, 0.1])
+    contrib = {"choice": term}
+    base = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS)
+    # read as evidence on the track alone: 9 to 1 for A
+    assert base.target_p[0] / base.target_p[1] == pytest.approx(9.0, rel=1e-9)
+    post = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS,
+                        shown={"choice": (65, 85, math.log(0.5))})
+    none_a, none_b = 0.21 * 0.9 + 0.79 * 0.5, 0.21 * 0.1 + 0.79 * 0.5
+    want = (0.98 * 0.5 + 0.02 * 0.49 * none_a) / (0.98 * 0.1 + 0.02 * 0.49 * none_b)
+    assert post.target_p[0] / post.target_p[1] == pytest.approx(want, rel=1e-9)
+    # shown both moves (frames 0-99): the choice is about whichever was the event, as before
+    full = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS,
+                        shown={"choice": (0, 99, math.log(0.5))})
+    assert full.target_p[0] / full.target_p[1] == pytest.approx(9.0, rel=1e-9)
+    # a query with no verb has no event: the choice is evidence on the track as it was
+    still_q = answer_query(Query("the thing"), tracks, segs, contrib, None, {}, frame=N - 1,
+                           n_frames=N, fps=FPS, shown={"choice": (65, 85, math.log(0.5))})
+    assert still_q.target_p[0] / still_q.target_p[1] == pytest.approx(9.0, rel=1e-9)
