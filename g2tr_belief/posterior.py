@@ -689,6 +689,8 @@ def _event_joint(query: Query, segs: Sequence[Segment], seg_lp: NDArray[np.float
         jl = np.zeros(len(jl))
     z = logsumexp(jl)
     jl = jl - z
+    # once more: terms of order 1e15 (a zero-width card's) leave jl - z off by their rounding
+    jl = jl - logsumexp(jl)
     target_lp = np.full(n + 1, -np.inf)
     seg_mass = np.zeros(len(segs))
     none_mass = 0.0
@@ -990,7 +992,12 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
         framed = {k: w for k, w in (shown or {}).items() if k in contributions}
         per_seg = _shown_terms(segs, framed, contributions, n, n_frames) if framed else None
-        joint_id = id_ll - sum((contributions[k] for k in framed), np.zeros(n))
+        # the identity terms less the framed ones (summed afresh: a certain card's -inf terms
+        # cannot be subtracted)
+        joint_id = np.zeros(n)
+        for k, v in contributions.items():
+            if k not in framed:
+                joint_id = joint_id + v
         target_lp, unseen_lp, seg_mass, none_mass, joint_st = _event_joint(
             query, segs, seg_lp, ids, joint_id, unseen_ll, none_lp, p, table, per_seg)
         seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]
