@@ -212,7 +212,8 @@ def _width(path: Path) -> int:
 #: Parameters added after the answers cache began, left out of its key at their default (so
 #: answers cached before they existed, which they do not change at that value, stay valid).
 _LATER = ("follow_held", "match_min", "follow_px", "follow_s", "same_app_min", "group_pieces",
-          "group_s", "group_gap_px", "extend_off_table", "upscale", "arm_motion_s", "l_floor", "appear_touch_s")
+          "group_s", "group_gap_px", "extend_off_table", "upscale", "arm_motion_s", "l_floor", "appear_touch_s",
+          "backdate")
 
 
 #: Parameters that change no perception and no engine answer, only how its ``p`` is mapped
@@ -225,6 +226,8 @@ _ANSWER_ONLY = ("calib_a", "calib_b")
 FOLLOW_CODE = 3
 #: Likewise for the optical-flow following (``follow_flow``).
 FLOW_CODE = 2
+#: Likewise for the reporting of objects there all along from the first frame (``backdate``).
+BACKDATE_CODE = 2
 
 
 def _params_key(params: PerceptionParams, path: Path | None = None) -> dict[str, float]:
@@ -238,6 +241,8 @@ def _params_key(params: PerceptionParams, path: Path | None = None) -> dict[str,
         key["follow_code"] = FOLLOW_CODE
     if params.follow_flow:
         key["flow_code"] = FLOW_CODE
+    if params.backdate:
+        key["backdate_code"] = BACKDATE_CODE
     return key
 
 

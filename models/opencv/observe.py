@@ -270,7 +270,8 @@ def perceive(prep: Prepared, params: PerceptionParams = DEFAULT_PARAMS, *,
                                  flow_min=params.flow_min,
                                  changes=_change_masks(inter, clip.indices)
                                  if params.change_split else (), l_floor=params.l_floor,
-                                 touch_s=params.appear_touch_s)
+                                 touch_s=params.appear_touch_s,
+                                 backdate=bool(params.backdate))
         if params.group_pieces:
             window = int(round(params.group_s * clip.fps / step))
             objects = group_pieces(objects, window, params.group_gap_px)

@@ -78,6 +78,7 @@ class PerceptionParams:
     promote_iou: float = 0.6
     moved_max: float = 0.15
     appear_touch_s: float = 0.0
+    backdate: int = 0
     follow_held: int = 0
     match_min: float = 0.45
     follow_px: float = 40.0
@@ -102,7 +103,7 @@ class PerceptionParams:
                 raise ParamsError(f"PerceptionParams.{f.name}: must be a number >= 0, got {v!r}")
         for name in ("inner_max", "changed_max", "covered_min", "end_iou", "wood_share",
                      "promote_iou", "moved_max", "follow_held", "match_min", "same_app_min",
-                     "follow_flow", "flow_min", "change_split", "group_pieces", "extend_off_table",
+                     "follow_flow", "flow_min", "change_split", "group_pieces", "extend_off_table", "backdate",
                      "upscale"):
             if getattr(self, name) > 1.0:
                 raise ParamsError(f"PerceptionParams.{name}: a share, must be <= 1")

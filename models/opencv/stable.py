@@ -26,6 +26,13 @@ Segmenting every frame on its own makes boxes flicker, split and merge from one 
 
 6. **Brought by a hand** (``touch_s`` > 0). A new object must have been under or next to the
    arm shortly before it is confirmed (after the clip's first ``touch_s`` seconds).
+7. **There all along** (``backdate``). A new object whose pixels, wherever no arm covered them,
+   look as they do now in every processed frame back to the clip's first was there from the
+   start and only found late (cut by an arm resting next to it, below the evidence's high
+   level until the light or a neighbour changed): it is reported from the first frame
+   (``occluded`` where the arm covered it), so it is no arrival. A thing put down was not
+   there before the hand came: in the frames before, its region shows the surface or
+   whatever stood there.
 
 At the clip's end nothing later can confirm a proposal, and an arm may still be near what was
 just put down: a last-frame proposal found, unchanged, in the frames just before it is an object
@@ -387,6 +394,51 @@ def _same_object(tracks: Sequence[_Track], q: _Proposal, i: int, max_gap: int,
     return None
 
 
+def _there_all_along(tr: _Track, first: int, labs: Sequence[NDArray[np.float32]],
+                     arms: Sequence[BoolImg], evs: Sequence[NDArray[np.float32]],
+                     cover_px: int, covered_min: float, changed_max: float, wood_low: float,
+                     wood_share: float, l_floor: float) -> list[bool] | None:
+    """Whether the new track ``tr`` (proposed in processed frame ``first``) was there, as it
+    looks now, in every frame before: per frame ``0 .. first - 1``, whether the arm covered it
+    (``occluded``), or None when its seen pixels were not it (more than ``changed_max`` of them
+    changed against its picture, or what was clearly not surface when it was confirmed is
+    surface: fewer than ``wood_share`` of those pixels with evidence ``>= wood_low`` against
+    that frame's surface) in two seen frames in a row or in the first frame (one frame of
+    grace, as an object is judged: a passing shadow), or when it was covered in all of them."""
+    m = tr.mask[tr.sl]
+    n = int(m.sum())
+    ys, xs = tr.sl
+    h, w = tr.mask.shape
+    # the crop grown by the dilation's reach, so the arm's dilation near its edge is exact
+    pad = (slice(max(0, ys.start - cover_px), min(h, ys.stop + cover_px)),
+           slice(max(0, xs.start - cover_px), min(w, xs.stop + cover_px)))
+    inner = (slice(ys.start - pad[0].start, ys.stop - pad[0].start),
+             slice(xs.start - pad[1].start, xs.stop - pad[1].start))
+    k = np.ones((2 * cover_px + 1, 2 * cover_px + 1), np.uint8)
+    occ = [False] * first
+    seen = miss = 0
+    for g in range(first - 1, -1, -1):
+        armd = cv2.dilate(arms[g][pad].astype(np.uint8), k).astype(bool)[inner]
+        vis = m & ~armd
+        nv = int(vis.sum())
+        if nv < (1.0 - covered_min) * n:
+            occ[g] = True
+            continue
+        same = ~_changed(labs[g], tr.picture, tr.sl, l_floor)
+        ok = (same & vis).sum() >= (1.0 - changed_max) * nv
+        sv = tr.strong & vis
+        n_sv = int(sv.sum())
+        if ok and n_sv >= 20 and (cv2.medianBlur(evs[g][tr.sl], 5)[sv] >= wood_low).sum() \
+                < wood_share * n_sv:
+            ok = False
+        # one frame of grace, as in judging: not it in two seen frames in a row is not there
+        miss = 0 if ok else miss + 1
+        if miss >= 2 or (not ok and g == 0):
+            return None
+        seen += ok
+    return occ if seen else None
+
+
 def _reanchor(old: _Track, new: _Track, out: list[list[ObjectBlob]], i: int) -> None:
     """``old`` takes ``new``'s mask, picture and box from processed frame ``i - 1`` on, keeping
     its identity; its reports in frames ``i - 1`` and ``i`` become the new blob."""
@@ -414,7 +466,7 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                    follow_px: float = 40.0, follow_s: float = 10.0,
                    same_app_min: float = 0.8,
                    changes: Sequence[tuple[int, BoolImg]] = (),
-                   l_floor: float = 0.0, touch_s: float = 0.0
+                   l_floor: float = 0.0, touch_s: float = 0.0, backdate: bool = False
                    ) -> list[tuple[ObjectBlob, ...]]:
     """Objects of every processed frame; see the module docstring.
 
@@ -486,6 +538,12 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
         ``touch_s`` seconds, from ``touch_s`` into the clip on (what is there from the start
         needs no hand): a placed thing was brought by a hand; a shadow, a glint or a lighting
         change on a still object appears where no arm was.
+    backdate : bool
+        When set, a new object found unchanged (its seen pixels within ``changed_max`` of its
+        picture, its clearly-not-surface pixels not surface by ``wood_low``/``wood_share``, as
+        in judging) in every processed frame from the first to the one before its proposal,
+        seen in at least one of them, is reported from the first frame on
+        (:func:`_there_all_along`).
     l_floor : float
         Of :func:`models.opencv.table.object_evidence`, for every comparison of an object with
         its picture or the previous frame (compression noise on a dark object is no change).
@@ -664,6 +722,14 @@ def stable_objects(frames: NDArray[np.uint8], labs: Sequence[NDArray[np.float32]
                 tracks.append(tr)
                 out[i].append(tr.blob)
                 out[i - 1].append(tr.blob)
+                # 7. found late, there all along: reported from the first frame
+                hidden = (_there_all_along(tr, i - 1, labs, arms, ev_all, cover_px,
+                                           covered_min, changed_max, wood_low, wood_share,
+                                           l_floor) if backdate and i >= 2 else None)
+                if hidden is not None:
+                    for g, occ in enumerate(hidden):
+                        out[g].append(replace(tr.blob, occluded=occ))
+                    tr.anchor_at = 0
         pending = [q for j, q in enumerate(props) if j not in used]
         hist.append(pending)
         for q in pending:
