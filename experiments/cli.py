@@ -220,6 +220,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
         log = ObservationLog(video=video, records=tuple(recs), path=str(target))
         query = _parse_query(a.instruction, a.parser)
         out = _method(a.method)(log, query, video_path=None)
+        _calibrate_video_answer(out, a.method)
         _emit(out, a.json)
         _sinks(a, log, query, str(target))
         return 0
@@ -245,6 +246,21 @@ def _cmd_run(a: argparse.Namespace) -> int:
     _emit(out, a.json)
     _sinks(a, log, query, str(out_dir / "video.mp4"))
     return 0
+
+
+def _calibrate_video_answer(out: dict[str, Any], method: str) -> None:
+    """The belief's answer over the OpenCV perception of a video: ``p`` through the committed
+    parameter set's answer stage (``calib_a`` / ``calib_b`` of ``models/opencv/params.json``,
+    fitted by ``python -m experiments.fit_params --ship`` on the authors' real clips:
+    :func:`models.opencv.params.calibrated_p`), the engine's own beside it as ``p_engine``.
+    Other methods' answers are left as they are (the map was fitted on the belief's ``p``)."""
+    if method != "belief" or out.get("p") is None:
+        return
+    from models.opencv.observe import DEFAULT_PARAMS
+    from models.opencv.params import calibrated_p
+
+    out["p_engine"] = out["p"]
+    out["p"] = calibrated_p(float(out["p"]), DEFAULT_PARAMS)
 
 
 def _cmd_demo(a: argparse.Namespace) -> int:

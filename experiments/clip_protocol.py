@@ -212,8 +212,8 @@ def _width(path: Path) -> int:
 #: Parameters added after the answers cache began, left out of its key at their default (so
 #: answers cached before they existed, which they do not change at that value, stay valid).
 _LATER = ("follow_held", "match_min", "follow_px", "follow_s", "same_app_min", "group_pieces",
-          "group_s", "group_gap_px", "extend_off_table", "upscale", "arm_motion_s", "l_floor", "appear_touch_s",
-          "backdate")
+          "group_s", "group_gap_px", "extend_off_table", "upscale", "arm_motion_s", "l_floor",
+          "appear_touch_s", "backdate")
 
 
 #: Parameters that change no perception and no engine answer, only how its ``p`` is mapped

@@ -23,7 +23,13 @@ objective.
 Writes ``models/opencv/fitted/<training set>.json`` (parameter files, with a note naming the
 training clips) and ``experiments/results/param_search.csv`` (every evaluation).
 
-``python -m experiments.fit_params [--sweeps 1] [--sets authors-fold0,...]``
+``--ship`` instead fits only the answer stage of the committed set (``models/opencv/params.json``,
+what ``g2tr run CLIP.mp4`` perceives with) on all of the authors' clips as that set's perception
+answers them, and writes its ``calib_a`` / ``calib_b`` there (:func:`ship_calibration`): the
+map a user's answers are reported through. It is in-sample on the authors' clips (the protocol's
+figures use the per-fold maps, never this one).
+
+``python -m experiments.fit_params [--sweeps 1] [--sets authors-fold0,...] [--ship]``
 """
 
 from __future__ import annotations
@@ -50,7 +56,8 @@ from models.opencv.params import (
 FITTED = Path(__file__).resolve().parents[1] / "models" / "opencv" / "fitted"
 RESULTS = Path(__file__).resolve().parent / "results"
 
-__all__ = ["training_sets", "objective", "coordinate_descent", "fit_calibration", "main"]
+__all__ = ["training_sets", "objective", "coordinate_descent", "fit_calibration",
+           "ship_calibration", "main"]
 
 
 def _parse() -> Any:
@@ -138,14 +145,38 @@ def fit_calibration(train: Sequence[tuple[Corpus, str]],
     return params.with_values(calib_a=a, calib_b=b)
 
 
+def ship_calibration(cs: Sequence[Corpus], path: Path = PARAMS_FILE) -> PerceptionParams:
+    """The committed set at ``path`` with its answer stage fitted (:func:`fit_calibration`) on
+    all of the authors' clips as its own perception answers them, written back to ``path``
+    (entries and note kept, the note told how the map was fitted)."""
+    import json
+
+    a = next(c for c in cs if c.name == "authors")
+    p = fit_calibration([(a, v) for v in a.clips()], load_params(path))
+    note = json.loads(Path(path).read_text(encoding="utf-8"))["note"].split(" The answer stage")[0]
+    save_params(p, path, template=path,
+                note=note + (f" The answer stage (calib_a {p.calib_a}, calib_b {p.calib_b}) is "
+                             f"fitted by `python -m experiments.fit_params --ship` on all "
+                             f"{len(a.clips())} of the authors' clips ({len(a.items)} items) as "
+                             "this set's perception answers them (in-sample there)."))
+    return p
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.fit_params", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sweeps", type=int, default=1)
     ap.add_argument("--sets", help="comma-separated training sets (default: all)")
+    ap.add_argument("--ship", action="store_true",
+                    help="only fit the committed set's answer stage on all of the authors' "
+                         "clips and write it into models/opencv/params.json")
     a = ap.parse_args(argv)
     cv2.setNumThreads(1)
     cs = corpora()
+    if a.ship:
+        p = ship_calibration(cs)
+        print(f"params.json calib_a = {p.calib_a}, calib_b = {p.calib_b}", flush=True)
+        return 0
     sets = training_sets(cs)
     if a.sets:
         sets = {k: sets[k] for k in a.sets.split(",")}

@@ -103,8 +103,8 @@ class PerceptionParams:
                 raise ParamsError(f"PerceptionParams.{f.name}: must be a number >= 0, got {v!r}")
         for name in ("inner_max", "changed_max", "covered_min", "end_iou", "wood_share",
                      "promote_iou", "moved_max", "follow_held", "match_min", "same_app_min",
-                     "follow_flow", "flow_min", "change_split", "group_pieces", "extend_off_table", "backdate",
-                     "upscale"):
+                     "follow_flow", "flow_min", "change_split", "group_pieces", "extend_off_table",
+                     "backdate", "upscale"):
             if getattr(self, name) > 1.0:
                 raise ParamsError(f"PerceptionParams.{name}: a share, must be <= 1")
         if self.max_width < 64:

@@ -99,3 +99,49 @@ def test_a_new_object_must_have_been_brought_by_a_hand(rng):
     # on: what was there from the start needs no hand; what appears needs one
     assert _boxes_at_end(by_itself, 1.0) == [green]
     assert _boxes_at_end(brought, 1.0) == [green, blue]
+
+
+def _late_found_clip(rng) -> Clip:
+    """Green and blue on the table from the start, an arm resting beside green (frames 0-7: it
+    cannot be promoted with an arm that close); orange put down by an arm in frames 12-15."""
+    gx = OBJECTS["green"][0]
+    ox = OBJECTS["orange"][0]
+    ocx = (ox[0] + ox[2]) // 2
+    frames = []
+    for t in range(28):
+        f = draw_objects(wood_frame(rng), ["green", "blue"] if t < 16
+                         else ["green", "blue", "orange"])
+        if t < 8:
+            cv2.rectangle(f, (gx[2] + 6, 0), (gx[2] + 36, gx[3]), (40, 40, 40), -1)
+            cv2.ellipse(f, (gx[2] + 21, gx[3]), (18, 14), 0, 0, 360, (120, 150, 220), -1)
+        if 12 <= t < 16:
+            cv2.rectangle(f, (ocx - 15, 0), (ocx + 15, ox[1] + 10), (40, 40, 40), -1)
+            cv2.ellipse(f, (ocx, ox[1] + 20), (22, 16), 0, 0, 360, (120, 150, 220), -1)
+        frames.append(f)
+    return Clip(path="synthetic", frames=np.stack(frames), indices=np.arange(28), fps=10.0,
+                size=(W, H), n_frames=28, scale=1.0)
+
+
+def _first_report(per, box: tuple[int, ...]) -> int:
+    """The first processed frame reporting an identity whose box overlaps ``box`` most."""
+    from g2tr_belief.geometry import box_iou
+
+    for i, frame in enumerate(per.objects):
+        if any(o.ident >= 0 and box_iou(o.box, box) >= 0.7 for o in frame):
+            return i
+    return -1
+
+
+def test_an_object_found_late_is_there_from_the_start(rng):
+    clip = _late_found_clip(rng)
+    prep = prepare(clip)
+    plain = perceive(prep, PerceptionParams())
+    back = perceive(prep, PerceptionParams().with_values(backdate=1))
+    green, blue, orange = (OBJECTS[n][0] for n in ("green", "blue", "orange"))
+    # without it, green (an arm beside it) is found when the arm has gone: an arrival
+    assert _first_report(plain, green) >= 7
+    # with it, green was there all along; blue was found at once either way; orange, put down
+    # later, still arrives when it was put down (its region showed wood before)
+    assert _first_report(back, green) == 0
+    assert _first_report(plain, blue) == _first_report(back, blue) == 0
+    assert _first_report(plain, orange) == _first_report(back, orange) >= 15
