@@ -26,8 +26,13 @@ def test_committed_file_lists_every_parameter_with_a_reason():
     entries = param_specs()
     assert [e["name"] for e in entries] == list(PerceptionParams().as_dict())
     assert all(len(e["reason"]) >= 40 for e in entries)
-    # the committed values are the dataclass defaults the perception was developed with
-    assert load_params() == PerceptionParams()
+    # the committed perception is the dataclass defaults it was developed with; its answer
+    # stage (the Platt map g2tr run reports p through) is fitted by fit_params --ship
+    committed = load_params()
+    assert committed.with_values(calib_a=1.0, calib_b=0.0) == PerceptionParams()
+    note = json.loads(PARAMS_FILE.read_text())["note"]
+    assert f"calib_a {committed.calib_a}, calib_b {committed.calib_b}" in note
+    assert "python -m experiments.fit_params --ship" in note
     searched = [e for e in entries if e["search"]]
     assert len(searched) >= 4
     for e in searched:
