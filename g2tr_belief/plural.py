@@ -48,7 +48,9 @@ object says "the cup"), two or more weigh 1. The most probable set of ``n`` memb
 ``n`` most probable tracks; the answer is the best of these over ``n``, and its ``p`` is the
 probability that the wanted objects are exactly these, the count marginalised. For a count
 ``k`` the ``k`` most probable tracks, with ``p(set)`` the probability that they are exactly the
-members given that there are ``k``: ``prod_S m prod_{not S} (1 - m) / e_k``.
+members given that there are ``k``: ``prod_S m prod_{not S} (1 - m) / e_k``. That value is
+kept as ``AnswerSet.p_raw``; the set's ``p`` is it through a calibration map (:func:`calibrated`,
+fitted on a corpus of its own by ``experiments.plural_calib``).
 Tracks that are fragments of one object (seen frames apart, answer boxes coinciding) are one
 member, with ``m = 1 - prod (1 - m_fragment)``. Each member's box is its most probable carrier's
 box at the answer frame (containment: a ball in the box answers with the box's box).
