@@ -645,10 +645,12 @@ def _shown_terms(segs: Sequence[Segment], framed: Mapping[str, tuple[int, int, f
     elsewhere; the last row (the event is none of the segments, any frame) mixes the two by the
     share of the video shown."""
     out = np.zeros((len(segs) + 1, n))
+    starts = np.array([s.start for s in segs], dtype=np.int64)
+    ends = np.array([s.end for s in segs], dtype=np.int64)
     for k, (lo, hi, other) in framed.items():
         term = np.asarray(contributions[k], dtype=np.float64)
-        for si, s in enumerate(segs):
-            out[si] += term if (s.start <= hi and s.end >= lo) else other
+        inside = (starts <= hi) & (ends >= lo)
+        out[:-1] += np.where(inside[:, None], term[None, :], other)
         share = min(max((hi - lo + 1) / max(n_frames, 1), 0.0), 1.0)
         out[-1] += np.logaddexp(math.log(share) + term if share > 0 else -np.inf,
                                 math.log1p(-share) + other if share < 1 else -np.inf)
@@ -991,13 +993,13 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         # "none of the segments": the target is any track, the event any frame
         none_lp = math.log(p.p_no_event) + (float(logsumexp(flat_time) - math.log(n_frames)))
         framed = {k: w for k, w in (shown or {}).items() if k in contributions}
-        per_seg = _shown_terms(segs, framed, contributions, n, n_frames) if framed else None
-        # the identity terms less the framed ones (summed afresh: a certain card's -inf terms
-        # cannot be subtracted)
-        joint_id = np.zeros(n)
-        for k, v in contributions.items():
-            if k not in framed:
-                joint_id = joint_id + v
+        per_seg, joint_id = None, id_ll
+        if framed:
+            per_seg = _shown_terms(segs, framed, contributions, n, n_frames)
+            # the identity terms less the framed ones (summed afresh: a certain card's -inf
+            # terms cannot be subtracted)
+            joint_id = sum((v for k, v in contributions.items() if k not in framed),
+                           np.zeros(n))
         target_lp, unseen_lp, seg_mass, none_mass, joint_st = _event_joint(
             query, segs, seg_lp, ids, joint_id, unseen_ll, none_lp, p, table, per_seg)
         seg_post = [(s, float(m)) for s, m in zip(segs, seg_mass, strict=True)]

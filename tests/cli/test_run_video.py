@@ -11,23 +11,12 @@ import pytest
 
 from experiments.cli import main
 
-cv2 = pytest.importorskip("cv2")
+pytest.importorskip("cv2")  # the clip is written with OpenCV
 
 
 @pytest.fixture(scope="module")
-def clip(tmp_path_factory):
-    p = tmp_path_factory.mktemp("run") / "c.mp4"
-    rng = np.random.default_rng(5)
-    w = cv2.VideoWriter(str(p), cv2.VideoWriter.fourcc(*"mp4v"), 10.0, (160, 120))
-    for t in range(30):
-        f = np.full((120, 160, 3), (120, 170, 215), np.uint8)
-        f = np.clip(f + rng.normal(0, 2, f.shape), 0, 255).astype(np.uint8)
-        cv2.rectangle(f, (20, 50), (50, 80), (60, 170, 40), -1)
-        if t >= 15:
-            cv2.rectangle(f, (100, 60), (130, 90), (200, 120, 30), -1)
-        w.write(f)
-    w.release()
-    return p
+def clip(tmp_path_factory, two_box_clip):
+    return two_box_clip(tmp_path_factory.mktemp("run") / "c.mp4", np.random.default_rng(5))
 
 
 def _run(clip, capsys, *extra):

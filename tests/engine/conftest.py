@@ -28,3 +28,24 @@ def _make_view(id: int, frames: Sequence[int], boxes: Sequence[float] | np.ndarr
 @pytest.fixture
 def make_view() -> ViewMaker:
     return _make_view
+
+
+def _bench_query(objects: int, frames: int, motion: str = "table", seed: int = 0) -> None:
+    """Feed a belief the bench's detector stream (``experiments.bench.stream_frames``), frame by
+    frame, and ask the bench's query at the end (tests patch the step they compare)."""
+    from experiments.bench import IMAGE_H, IMAGE_W, stream_frames
+    from g2tr_belief import Belief, Detections, VideoInfo
+
+    b = Belief(VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)),
+                         n_frames=frames))
+    for f, (bx, sc, _) in enumerate(stream_frames(objects, frames, np.random.default_rng(seed),
+                                                  motion=motion)):
+        b.observe(Detections(source="bench", frame=f, boxes=bx, scores=sc,
+                             labels=("cup",) * len(bx)))
+        b.advance(f)
+    b.posterior("give me the cup I moved last")
+
+
+@pytest.fixture
+def bench_query() -> Callable[..., None]:
+    return _bench_query

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 import g2tr_belief.stitching as stitching
 import g2tr_belief.track_store as track_store
-from g2tr_belief import Belief, Detections, VideoInfo, read_log
+from g2tr_belief import Belief, read_log
 from g2tr_belief.geometry import box_centre, iou_matrix
 from g2tr_belief.history import FrameBoxes, SeenBoxes, TrackView
 from g2tr_belief.stitching import StitchParams, _centres_and_size, attach_orphans
@@ -129,21 +129,11 @@ class _Both:
 def test_orphans_on_bench_streams_equal_the_per_frame_code(monkeypatch: pytest.MonkeyPatch,
                                                            motion: str, objects: int,
                                                            frames: int, changed: int,
-                                                           pairs: int) -> None:
-    from experiments.bench import IMAGE_H, IMAGE_W, stream_frames
-
+                                                           pairs: int, bench_query) -> None:
     monkeypatch.setattr(stitching, "_PAIRS", pairs)  # below the default: runs of frames
-
     both = _Both()
     monkeypatch.setattr(track_store, "attach_orphans", both)
-    b = Belief(VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)),
-                         n_frames=frames))
-    for f, (bx, sc, _) in enumerate(stream_frames(objects, frames, np.random.default_rng(0),
-                                                  motion=motion)):
-        b.observe(Detections(source="bench", frame=f, boxes=bx, scores=sc,
-                             labels=("cup",) * len(bx)))
-        b.advance(f)
-    b.posterior("give me the cup I moved last")
+    bench_query(objects, frames, motion)
     assert both.calls == 1 and both.changed >= changed  # some streams' views take orphans
 
 

@@ -15,7 +15,7 @@ import pytest
 from numpy.typing import NDArray
 
 import g2tr_belief.track_store as track_store
-from g2tr_belief import Belief, Detections, VideoInfo, read_log
+from g2tr_belief import Belief, read_log
 from g2tr_belief.history import TrackView
 from g2tr_belief.interaction import Segment
 from g2tr_belief.posterior import _event_groups, _one_event
@@ -141,19 +141,10 @@ class _Both:
                                                    ("table", 100, 300), ("drift", 10, 1500)])
 def test_stitching_on_bench_streams_equals_the_pair_loop(monkeypatch: pytest.MonkeyPatch,
                                                          motion: str, objects: int,
-                                                         frames: int) -> None:
-    from experiments.bench import IMAGE_H, IMAGE_W, stream_frames
-
+                                                         frames: int, bench_query) -> None:
     both = _Both()
     monkeypatch.setattr(track_store, "stitch_tracks", both)
-    b = Belief(VideoInfo(source="bench", fps=30.0, size=(int(IMAGE_W), int(IMAGE_H)),
-                         n_frames=frames))
-    for f, (bx, sc, _) in enumerate(stream_frames(objects, frames, np.random.default_rng(0),
-                                                  motion=motion)):
-        b.observe(Detections(source="bench", frame=f, boxes=bx, scores=sc,
-                             labels=("cup",) * len(bx)))
-        b.advance(f)
-    b.posterior("give me the cup I moved last")
+    bench_query(objects, frames, motion)
     assert both.calls == 1
     assert both.long > 0 or frames < 512  # long views: the bounded blocks were read
 

@@ -69,21 +69,9 @@ def test_nuisance_boxes_map_exactly():
     assert nuisance_box([1, 2, 3, 4], "bright+20", (640, 480)) == [1, 2, 3, 4]
 
 
-def _video(path, rng, n=30):
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"mp4v"), 10.0, (160, 120))
-    for t in range(n):
-        f = np.full((120, 160, 3), (120, 170, 215), np.uint8)
-        f = np.clip(f + rng.normal(0, 2, f.shape), 0, 255).astype(np.uint8)
-        cv2.rectangle(f, (20, 50), (50, 80), (60, 170, 40), -1)
-        if t >= 15:
-            cv2.rectangle(f, (100, 60), (130, 90), (200, 120, 30), -1)
-        w.write(f)
-    w.release()
-
-
-def test_mirrored_copy_is_the_flipped_clip(tmp_path, rng):
+def test_mirrored_copy_is_the_flipped_clip(tmp_path, rng, two_box_clip):
     src = tmp_path / "c.mp4"
-    _video(src, rng)
+    two_box_clip(src, rng)
     dst = nuisance_video(src, "mirror", tmp_path / "n")
     a, b = cv2.VideoCapture(str(src)), cv2.VideoCapture(str(dst))
     _, fa = a.read()
@@ -93,9 +81,9 @@ def test_mirrored_copy_is_the_flipped_clip(tmp_path, rng):
     assert np.abs(cv2.flip(fa, 1).astype(int) - fb.astype(int)).mean() < 4.0
 
 
-def test_cached_answers_equal_a_direct_run(tmp_path, rng):
+def test_cached_answers_equal_a_direct_run(tmp_path, rng, two_box_clip):
     src = tmp_path / "c.mp4"
-    _video(src, rng)
+    two_box_clip(src, rng)
     ins = ["Pick the object that was just placed"]
     first = answers(src, ins, PerceptionParams(), parse_instruction, "rules", cache=tmp_path)
     again = answers(src, ins, PerceptionParams(), parse_instruction, "rules", cache=tmp_path)
