@@ -56,6 +56,14 @@ class LookalikeParams:
     second_holder : mass a second holder hypothesis needs for the holders to be ambiguous.
     match_iou : a detection this close to a track's box at a frame is that track's.
     seed : seed of the particle set's ``torch.Generator`` (answers are reproducible).
+    max_steps : detector frames the particle set steps at most. In a longer stretch since the
+        object was hidden (an hour's stream: 63,000 frames, about 110 CPU s) the frames where
+        two look-alikes came close or one came near the hidden object's last box (where a
+        switch or a hide can happen) and five frames either side of each are stepped, and
+        every ``k``-th of the others, ``k`` the least that keeps it within ``max_steps``, each
+        step moving the set on by the frames between (:func:`_steps`). 900 is 30 s of 30 fps
+        video; every scene of the corpora (at most 40 s at 10 fps) and every real clip is
+        stepped frame by frame.
     """
 
     enabled: bool = True
@@ -64,11 +72,15 @@ class LookalikeParams:
     second_holder: float = 0.05
     match_iou: float = 0.3
     seed: int = 0
+    max_steps: int = 900
 
     def __post_init__(self) -> None:
         if self.n_particles < 1:
             raise ValueError(f"LookalikeParams: field 'n_particles': must be >= 1, "
                              f"got {self.n_particles}")
+        if self.max_steps < 1:
+            raise ValueError(f"LookalikeParams: field 'max_steps': must be >= 1, "
+                             f"got {self.max_steps}")
         for name in ("close_gate", "second_holder", "match_iou"):
             v = getattr(self, name)
             if not (v >= 0 and math.isfinite(v)):
@@ -109,19 +121,102 @@ def lookalike_group(holder_ids: Sequence[int], tracks: Sequence[TrackView],
 
 def _came_close(group: Sequence[TrackView], frames: NDArray[np.int64], gate: float) -> bool:
     """Two tracks of the group seen at one frame with centres within ``gate`` sizes."""
-    for f in frames:
-        seen = [tv.box_at(int(f)) for tv in group if tv.seen_near(int(f), 0)]
-        boxes = np.array([b for b in seen if b is not None]).reshape(-1, 4)
-        if len(boxes) < 2:
+    close, _, _ = _close_pairs(group, frames, gate)
+    return bool(close.any())
+
+
+def _close_pairs(group: Sequence[TrackView], frames: NDArray[np.int64], gate: float,
+                 box: NDArray[np.float64] | None = None,
+                 seeds: NDArray[np.bool_] | None = None
+                 ) -> tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]]:
+    """Whether two tracks of the group came close at one of ``frames`` (increasing): both seen
+    at one frame with centres within ``gate`` sizes (the mean of their ``sqrt(w h)``, at least
+    1 px each), as (K, K) bool over the pairs; and (K,) bool, the tracks linked to ``seeds``
+    (K,) bool: the seeds, a track seen within ``gate`` sizes of ``box`` (``[x1, y1, x2, y2]``,
+    the hidden object's last box), and, frame after frame, a track close to one linked before
+    that frame (each frame's links made from those of the frames before it). ``seeds``
+    ``None``: no links are followed (all false). Third, (F,) bool: the frames where a pair
+    came close or a track was near ``box`` (where a switch or a hide can happen).
+
+    Every frame at once, in runs of frames that keep the pair arrays near 2^20 entries (an
+    hour's later frames are tens of thousands); only the frames with a close pair or a track
+    near ``box`` are walked in order for the links."""
+    K = len(group)
+    close = np.zeros((K, K), dtype=bool)
+    linked = np.zeros(K, dtype=bool) if seeds is None else np.asarray(seeds, dtype=bool).copy()
+    fr = np.asarray(frames, dtype=np.int64)
+    event = np.zeros(len(fr), dtype=bool)
+    if K == 0 or len(fr) == 0:
+        return close, linked, event
+    if box is not None:
+        bb = np.asarray(box, dtype=np.float64)[None]
+        bc, bs = box_centre(bb)[0], box_size(bb)[0]
+        bsize = np.sqrt(np.maximum(bs[0] * bs[1], 1.0))
+    run = max(1, (1 << 20) // max(K * K, 1))
+    for a in range(0, len(fr), run):
+        f = fr[a:a + run]
+        seen = np.zeros((len(f), K), dtype=bool)
+        boxes = np.zeros((len(f), K, 4))
+        for k, tv in enumerate(group):
+            sf = tv.seen_frames
+            if not len(sf):
+                continue
+            i = np.searchsorted(sf, f, side="right") - 1  # :meth:`TrackView.box_at`'s row
+            ok = (i >= 0) & (sf[np.maximum(i, 0)] == f)  # seen at that very frame
+            seen[:, k] = ok
+            boxes[ok, k] = tv.seen_boxes[i[ok]]
+        keep = seen.any(axis=1)
+        if not keep.any():
             continue
+        seen, boxes = seen[keep], boxes[keep]
         c, s = box_centre(boxes), box_size(boxes)
-        size = np.sqrt(np.maximum(s[:, 0] * s[:, 1], 1.0))
-        d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=-1)
-        lim = gate * 0.5 * (size[:, None] + size[None, :])
-        iu = np.triu_indices(len(boxes), 1)
-        if np.any(d[iu] < lim[iu]):
-            return True
-    return False
+        size = np.sqrt(np.maximum(s[..., 0] * s[..., 1], 1.0))
+        d = np.linalg.norm(c[:, :, None, :] - c[:, None, :, :], axis=-1)
+        lim = gate * 0.5 * (size[:, :, None] + size[:, None, :])
+        hit = (d < lim) & seen[:, :, None] & seen[:, None, :]
+        hit &= ~np.eye(K, dtype=bool)[None]
+        close |= hit.any(axis=0)
+        if box is not None:
+            near = (np.linalg.norm(c - bc, axis=-1) < gate * 0.5 * (size + bsize)) & seen
+        else:
+            near = np.zeros_like(seen)
+        ev = hit.any(axis=(1, 2)) | near.any(axis=1)
+        event[a + np.flatnonzero(keep)[ev]] = True
+        if seeds is None:
+            continue
+        for j in np.flatnonzero(ev).tolist():
+            linked |= near[j] | hit[j][linked].any(axis=0)
+    return close, linked, event
+
+
+def _steps(frames: NDArray[np.int64], most: int,
+           event: NDArray[np.bool_] | None = None, margin: int = 5) -> NDArray[np.int64]:
+    """The frames (increasing) to step: all of them when they are at most ``most``; else every
+    ``event`` frame (F,) bool and the ``margin`` frames either side of it, and every ``k``-th of
+    the others counted back from the last, ``k`` the least that keeps the whole within
+    ``most`` (every ``k``-th of all of them when the events alone are more). The last frame is
+    always one."""
+    n = len(frames)
+    if n <= most:
+        return frames
+    must = np.zeros(n, dtype=bool)
+    must[-1] = True
+    if event is not None and event.any():
+        at = np.flatnonzero(event)
+        grow = np.zeros(n + 1, dtype=np.int64)  # +1 from each event - margin, -1 after + margin
+        np.add.at(grow, np.maximum(at - margin, 0), 1)
+        np.add.at(grow, np.minimum(at + margin + 1, n), -1)
+        must |= np.cumsum(grow[:n]) > 0
+    left = most - int(must.sum())
+    if left < 0:
+        k = -(-n // most)
+        return frames[::-1][::k][::-1]
+    quiet = np.flatnonzero(~must)
+    keep = must.copy()
+    if left > 0 and len(quiet):
+        k = -(-len(quiet) // left)
+        keep[quiet[::-1][::k]] = True
+    return frames[keep]
 
 
 def _frame_detections(f: int, frame_boxes: Mapping[int, NDArray[np.float64]],
@@ -191,9 +286,17 @@ def resolve_holders(tracks: Sequence[TrackView], holders: Mapping[int, HolderBel
         group = [by_id[k] for k in group_ids]
         later = dense[(dense > t0) & (dense <= end_frame)]
         several = sum(x.p >= lp.second_holder for x in inside) >= 2
-        close = len(group) >= 2 and _came_close(group, later, lp.close_gate)
+        pairs, mine, event = _close_pairs(
+            group, later, lp.close_gate, by_id[h].box_at(t0),
+            seeds=np.isin(np.asarray(group_ids, dtype=np.int64), cand))
+        close = len(group) >= 2 and bool(pairs.any())
         if not (several or close):
             continue
+        # the particle set over the holders, the look-alikes that came close to the hidden
+        # object's last box, and those that came close to one of them after it did: the
+        # others never came within reach of them (nor their detections), and each step costs
+        # particles x objects x detections (84 cups of a 100-cup table: 4 s a step)
+        group = [tv for tv, keep in zip(group, mine.tolist(), strict=True) if keep]
         start = [tv for tv in group if tv.box_at(t0) is not None and tv.first_seen <= t0]
         ends = [tv for tv in group if tv.seen_near(end_frame, 0) or tv.last_seen >= end_frame
                 or tv.id in cand]
@@ -207,7 +310,7 @@ def resolve_holders(tracks: Sequence[TrackView], holders: Mapping[int, HolderBel
                          containers=[True] * len(start) + [False])
         related = group + [by_id[h]]
         prev = t0
-        for f in later:
+        for f in _steps(later, lp.max_steps, event):
             Z = _frame_detections(int(f), frame_boxes, related, lp.match_iou)
             ps.step(Z, float(f - prev))
             prev = int(f)
