@@ -39,6 +39,11 @@ class StitchParams:
     # run jumped to another object (a hand moves a table object at up to ~1 m/s, some 12 sizes
     # of an 8 cm object; the like-paper corpus's runs move their own object at most 8.8/s)
     run_max_speed: float = 12.0
+    # a faster step of one run is still its object when the steps either side of it (of the
+    # same run) moved at nearly its velocity: their velocity vectors within run_smooth of its
+    # speed (a small ball swung across the table accelerates and slows over several frames;
+    # a run that jumps to another object moves at its speed for one step only)
+    run_smooth: float = 0.5
     # boxes no view took, beside a view unseen then (an object rubbed back and forth faster
     # than the tracker's motion model follows: its far sightings start tentative tracks that
     # die): within attach_sizes of its sizes of its last seen box, its size within
@@ -61,7 +66,10 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
     ``runs`` (one per seen frame, -1 for none): the single-object run each sighting came from.
     Two sightings of one run are cut apart only when the move between them is faster than an
     object is carried (``run_max_speed``): otherwise the run followed one object between them,
-    which is better evidence than the jump's length (the run may have skipped frames)."""
+    which is better evidence than the jump's length (the run may have skipped frames), and
+    only when the steps either side of it did not move at nearly its velocity (``run_smooth``):
+    an object swung fast speeds up and slows down over several steps, a run that jumped to
+    another object moves that fast for one step."""
     p = params or StitchParams()
     f, b = tv.seen_frames, tv.seen_boxes
     if len(f) < 2:
@@ -74,7 +82,10 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
     if runs is not None:
         same = (runs[1:] == runs[:-1]) & (runs[1:] >= 0)
         speed = step * fps / np.maximum(np.diff(f), 1)
-        jump = np.where(same, speed > p.run_max_speed, jump)
+        fast = speed > p.run_max_speed
+        if fast.any() and len(step) >= 3:
+            fast &= ~_smooth_steps(c, f, size, same, speed, p.run_smooth, fps)
+        jump = np.where(same, fast, jump)
     cut = np.flatnonzero(jump)
     if len(cut) == 0:
         return [tv]
@@ -90,6 +101,23 @@ def split_jumps(tv: TrackView, fps: float, params: StitchParams | None = None,
                              unlisted_logp=tv.unlisted_logp,
                              colors=tv.colors, origin=tv.id))
     return out
+
+
+def _smooth_steps(c: NDArray[np.float64], f: NDArray[np.int64], size: NDArray[np.float64],
+                  same: NDArray[np.bool_], speed: NDArray[np.float64], tol: float,
+                  fps: float) -> NDArray[np.bool_]:
+    """For each step between consecutive sightings: whether both steps beside it are of the
+    same run and their velocities (sizes/s, vectors) lie within ``tol`` of its speed of its
+    own velocity (the object accelerated into the step and out of it: no jump)."""
+    dt = np.maximum(np.diff(f), 1).astype(np.float64) / fps
+    scale = np.maximum(np.minimum(size[1:], size[:-1]), 1.0)
+    v = np.diff(c, axis=0) / (scale * dt)[:, None]
+    ok = np.zeros(len(v), dtype=bool)
+    d_prev = np.linalg.norm(v[1:-1] - v[:-2], axis=1)
+    d_next = np.linalg.norm(v[1:-1] - v[2:], axis=1)
+    ok[1:-1] = same[:-2] & same[2:] & (d_prev <= tol * speed[1:-1]) & \
+        (d_next <= tol * speed[1:-1])
+    return ok
 
 
 def _class_sim(a: TrackView, b: TrackView) -> float:

@@ -23,7 +23,7 @@ from g2tr_belief.observations import (
     VideoInfo,
 )
 from g2tr_belief.query import parse_instruction
-from g2tr_belief.stitching import split_jumps
+from g2tr_belief.stitching import StitchParams, split_jumps
 
 FPS = 10.0
 N = 60
@@ -177,6 +177,28 @@ def test_a_run_carrying_its_object_fast_is_one_object_a_teleport_is_two(make_vie
     assert len(split_jumps(fast, FPS, next_id=9, runs=runs)) == 2
     # sightings of two runs are cut as before
     assert len(split_jumps(tv, FPS, next_id=9, runs=np.array([3, 3, 4, 4]))) == 2
+
+
+def test_a_run_swinging_a_small_object_fast_and_smoothly_is_not_cut(make_view) -> None:
+    # a 20 px ball swung to the right: steps of 10, 20, 26, 28, 26, 20, 10 px a frame at 10 fps
+    # (the fastest 14 sizes/s > run_max_speed 12); each fast step's neighbours moved within
+    # run_smooth 0.5 of its speed of its velocity (26 vs 28: 2 px = 1 size/s of 13 or 14)
+    xs = np.cumsum([100.0, 10, 20, 26, 28, 26, 20, 10])
+    boxes = np.array([[x, 100.0, x + 20.0, 120.0] for x in xs])
+    f = np.arange(len(xs))
+    runs = np.full(len(xs), 3)
+    tv = make_view(1, f, boxes)
+    assert split_jumps(tv, FPS, next_id=9, runs=runs) == [tv]
+    # run_smooth 0.05 (1 size/s of 13 is more than 0.65): the steps of 26, 28 and 26 px are
+    # jumps, cut after sightings 2, 3 and 4
+    pieces = split_jumps(tv, FPS, StitchParams(run_smooth=0.05), next_id=9, runs=runs)
+    assert [(int(p.frames[0]), int(p.frames[-1])) for p in pieces] == [(0, 2), (3, 3), (4, 4),
+                                                                      (5, 7)]
+    # one step of 28 px between rests (0, 28, 0): its neighbours 28 sizes/s off its 14: a jump
+    still = np.cumsum([100.0, 0, 0, 28, 0, 0])
+    hop = make_view(1, np.arange(6), np.array([[x, 100.0, x + 20.0, 120.0] for x in still]))
+    assert [len(p.frames) for p in split_jumps(hop, FPS, next_id=9, runs=np.full(6, 3))] == \
+        [3, 3]
 
 
 def test_a_label_nobody_used_is_not_impossible() -> None:
