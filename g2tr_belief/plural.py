@@ -312,19 +312,23 @@ def _tilts_in_place(query: Query, tracks: Sequence[TrackView], by_id: Mapping[in
             odds = prior * tilt_lr(True, pp) * time_lr(seg, time_answers, fps, n_frames,
                                                        post.pad_s)
             q0 = odds / (1.0 + odds)
+            aimed, best_cos = None, pp.lean_cos
             for k, other in by_id.items():
                 ob = other.box_at(a) if k != tv.id else None
                 if ob is None or not other.seen_near(a, int(round(pp.rest_s * fps))) or \
                         box_gap(b, ob) > pp.beside_sizes * size:
                     continue
                 d = box_centre(ob) - centre
-                if float(d @ direction) < pp.lean_cos * float(np.hypot(*d)):
-                    continue
-                j, o = (k, tv.id) if query.role == "target" else (tv.id, k)
-                q = q0
-                for ref in partners:
-                    q *= max(min(_ref_fit(by_id[o], ref, top), 1.0), pp.partner_floor)
-                out.append((j, q, a, e))
+                cos = float(d @ direction) / max(float(np.hypot(*d)), 1e-9)
+                if cos >= best_cos:  # one tilt, one receiver: the one it points at most
+                    aimed, best_cos = k, cos
+            if aimed is None:
+                continue
+            j, o = (aimed, tv.id) if query.role == "target" else (tv.id, aimed)
+            q = q0
+            for ref in partners:
+                q *= max(min(_ref_fit(by_id[o], ref, top), 1.0), pp.partner_floor)
+            out.append((j, q, a, e))
     return out
 
 
@@ -460,13 +464,15 @@ def visited(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
     size = max(seg.size, 1.0)
     n: dict[int, int] = {}
     span: dict[int, tuple[int, int]] = {}
+    pad = int(round(pp.rest_s * fps))
     for f in frames:
         b = tv.box_at(f)
         if b is None or np.hypot(*(np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2]) - c0)) \
                 <= size:
             continue
         for k, other in by_id.items():
-            ob = other.box_at(f) if k != seg.track else None
+            # (an object unseen for longer than rest_s is not where its last box was)
+            ob = other.box_at(f) if k != seg.track and other.seen_near(f, pad) else None
             if ob is not None and box_gap(b, ob) <= pp.beside_sizes * size:
                 n[k] = n.get(k, 0) + 1
                 span[k] = (span.get(k, (f, f))[0], f)
@@ -606,10 +612,15 @@ def stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralPa
     if not found or tv is None:
         return None
     size = max(seg.size, 1.0)
+    pad = int(round(pp.rest_s * fps))
     out: dict[int, tuple[float, int, int, float]] = {}
     for first, last, tilt in found:
+        near: dict[int, tuple[int, tuple[int, int], float]] = {}  # k -> (n, span, cosine)
         for k, other in by_id.items():
-            if k == seg.track:
+            # an object not seen during the stop (hidden in a holder since) is not beside it:
+            # its last box is where it was, its holder is what the mover stood at
+            if k == seg.track or not other.seen_near((first + last) // 2,
+                                                     (last - first + 1) // 2 + pad):
                 continue
             n, span = 0, None
             for f in range(first, last + 1):
@@ -620,17 +631,25 @@ def stops(seg: Segment, by_id: Mapping[int, TrackView], fps: float, pp: PluralPa
                 span = (span[0] if span else f, f)
             if span is None:
                 continue
-            q, lr = 1.0 - math.exp(-n / max(pp.dwell_s * fps, 1e-9)), 1.0
-            if tilting and tilt is None:
-                lr = tilt_lr(False, pp)
-            elif tilting and tilt is not None:
+            cos = -2.0
+            if tilting and tilt is not None:
                 ob = other.box_at(span[0])
                 assert ob is not None
                 d = box_centre(ob) - tilt[0]
-                if float(d @ tilt[1]) >= pp.lean_cos * float(np.hypot(*d)):
-                    q, lr = 1.0, tilt_lr(True, pp)
-                else:
-                    q *= pp.lean_miss
+                cos = float(d @ tilt[1]) / max(float(np.hypot(*d)), 1e-9)
+            near[k] = (n, span, cos)
+        # one tilt pours into one receiver: of the objects within the tilt's cone, the one it
+        # points at most directly
+        aimed = max((k for k, v in near.items() if v[2] >= pp.lean_cos),
+                    key=lambda k: near[k][2], default=None)
+        for k, (n, span, _) in near.items():
+            q, lr = 1.0 - math.exp(-n / max(pp.dwell_s * fps, 1e-9)), 1.0
+            if tilting and tilt is None:
+                lr = tilt_lr(False, pp)
+            elif tilting and k == aimed:
+                q, lr = 1.0, tilt_lr(True, pp)
+            elif tilting:
+                q *= pp.lean_miss
             best = out.get(k)
             if best is None or q * lr / (1.0 + lr) > best[0] * best[3] / (1.0 + best[3]):
                 out[k] = (q, *span, lr)

@@ -241,3 +241,62 @@ def test_a_can_that_tilts_where_it_stands_poured_into_the_bowl_it_leans_to(make_
     both = can.copy()
     both[15:26, 2] = 349.0
     assert tilts(make_view(1, frames, both), FPS, pp) == []
+
+
+def test_a_tilt_pours_into_the_one_object_it_points_at_most(make_view):
+    from g2tr_belief.plural import membership
+    from g2tr_belief.query import Query
+
+    # the can of the test above, with a second bowl up-left of it, also beside it (gap
+    # hypot(3, 6) px) and also within the tilt's cone: its centre (239, 235) lies at cosine
+    # 71 / hypot(71, 77) = 0.68 >= lean_cos 0.5 of the leftward tilt from (310, 312); the first
+    # bowl's centre (217, 306) at cosine 93 / hypot(93, 6) = 0.998: the tilt's one receiver
+    frames = np.arange(41)
+    can = np.array([[271.0 if 15 <= f <= 25 else 288.0, 276.0, 332.0, 348.0] for f in frames])
+    views = [make_view(1, frames, can, classes={"can": 1.0}),
+             make_view(2, frames, [168.0, 257.0, 266.0, 355.0], classes={"bowl": 1.0}),
+             make_view(4, frames, [210.0, 200.0, 268.0, 270.0], classes={"bowl": 1.0})]
+    into = Query(instruction="all the things I poured into", verb="pour", role="target",
+                 count="all")
+    m = membership(into, views, [], {}, [], FPS, len(frames))
+    assert m == pytest.approx({1: 0.0, 2: 14.0 / 15.0, 4: 0.0}, rel=1e-12)
+
+
+def _stop_scene(make_view):
+    """A 40 px mover carried from x=100 to a stop at x=300 (frames 10-19), resting there to 39
+    (its right edge out by up to 14 px on frames 25-33: a tilt to the right), back at x=100 by
+    49. Cup R right of the stop (gap 10 px), cup U up-right (gap hypot(2, 10) px, centre at
+    cosine 42 / hypot(42, 50) = 0.64 of the tilt), a ball H below the stop (gap 5 px) last seen
+    at frame 5: hidden since (in a holder), its last box stale."""
+    frames = np.arange(61)
+    x = np.interp(frames, [0, 10, 20, 39, 49, 60], [100, 100, 300, 300, 100, 100])
+    mover = np.stack([x - 20, np.full(61, 80.0), x + 20, np.full(61, 120.0)], axis=1)
+    tilt = (frames >= 25) & (frames <= 33)
+    mover[tilt, 2] += 14.0 * np.sin(np.pi * (frames[tilt] - 25) / 8)
+    views = {1: make_view(1, frames, mover),
+             2: make_view(2, frames, [330.0, 80.0, 370.0, 120.0], classes={"cup": 1.0}),
+             3: make_view(3, frames, [322.0, 30.0, 362.0, 70.0], classes={"cup": 1.0}),
+             5: make_view(5, frames, [280.0, 125.0, 300.0, 145.0], seen=frames <= 5,
+                          classes={"ball": 1.0})}
+    seg = Segment(track=1, start=10, end=49, kind="move", displacement=0.0, path=400.0,
+                  reversals=1, aspect_change=0.0, size=40.0)
+    return views, seg
+
+
+def test_a_stop_pours_into_the_object_its_tilt_points_at_most_and_not_into_a_hidden_one(
+        make_view):
+    views, seg = _stop_scene(make_view)
+    pp = PluralParams()
+    st = stops(seg, views, FPS, pp)
+    assert st is not None
+    # H, unseen from frame 6 on (the stop is 20-39, padded by rest_s 5 frames), is not beside
+    assert set(st) == {2, 3}
+    # beside the mover at all 20 frames of the stop; R aimed at (cosine 1): chance 1, the
+    # tilt's ratio 0.7 / 0.05; U in the cone but less aimed at: lean_miss of its dwell chance
+    assert st[2] == pytest.approx((1.0, 20, 39, 14.0), rel=1e-12)
+    assert st[3] == pytest.approx((0.05 * (1 - math.exp(-20 / 10)), 20, 39, 1.0), rel=1e-12)
+    # without the tilt's reading (a verb that does not tilt) both are candidates, H still not
+    plain = stops(seg, views, FPS, pp, tilting=False)
+    assert set(plain) == {2, 3}
+    for k in (2, 3):
+        assert plain[k] == pytest.approx((1 - math.exp(-2.0), 20, 39, 1.0), rel=1e-12)
