@@ -692,13 +692,23 @@ def lean(tv: TrackView, first: int, last: int, rest_wh: NDArray[np.float64],
 
 def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ...] | None],
                      by_id: Mapping[int, TrackView], pp: PluralParams, same_iou: float,
-                     held: frozenset[int] = frozenset()) -> dict[int, tuple[float, list[int]]]:
+                     held: frozenset[int] = frozenset(),
+                     carriers: Mapping[int, int | str] | None = None
+                     ) -> dict[int, tuple[float, list[int]]]:
     """Fragments of one object as one: tracks whose answer boxes coincide and whose seen frames
     (almost) never coincide. Two tracks both ``held`` (answered by a holder's box: two balls in
     one box answer with the same box) are fragments only when one's sightings end before the
     other's begin (up to ``same_object_frames``): two balls carried in turn into the box are
-    seen apart but in spans that interleave. Representative id -> (merged membership, its
-    tracks)."""
+    seen apart but in spans that interleave. A track and its carrier (``carriers``: track ->
+    the track whose box answers for it) are one answer whenever they were seen: what the
+    carrier holds is handed over with it (the medicine in the cup, or a piece of a rubbed
+    sponge's track that the containment reading put under the sponge). Representative id ->
+    (merged membership, its tracks)."""
+    carried = carriers or {}
+
+    def carry(k: int, x: int) -> bool:
+        return carried.get(k) == x or carried.get(x) == k
+
     order = sorted(m, key=lambda k: -m[k])
     groups: list[list[int]] = []
 
@@ -718,7 +728,7 @@ def _merge_fragments(m: Mapping[int, float], boxes: Mapping[int, tuple[float, ..
             if b0 is None or bk is None or box_iou(b0, bk) < same_iou:
                 continue
             seen_k = set(np.asarray(by_id[k].seen_frames).tolist())
-            if all(len(seen_k & set(np.asarray(by_id[x].seen_frames).tolist()))
+            if all(carry(k, x) or len(seen_k & set(np.asarray(by_id[x].seen_frames).tolist()))
                    <= pp.same_object_frames and apart(k, x) for x in g):
                 g.append(k)
                 break
@@ -786,7 +796,7 @@ def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackV
         boxes[k] = None if cb is None else (float(cb[0]), float(cb[1]), float(cb[2]),
                                             float(cb[3]))
     held = frozenset(k for k, c in carriers.items() if c != k)
-    merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou, held)
+    merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou, held, carriers)
     ranked = sorted(merged, key=lambda k: -merged[k][0])
     ps = [min(max(merged[k][0], 0.0), 1.0) for k in ranked]
     e = _count_distribution(ps)

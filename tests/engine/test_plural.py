@@ -245,6 +245,30 @@ def test_two_held_tracks_seen_in_interleaved_spans_are_two_members():
     assert list(_merge_fragments(m, {0: box, 1: box}, by_id, pp, 0.9)) == [0]
 
 
+def test_a_track_and_its_carrier_are_one_answer_two_balls_in_a_box_stay_two():
+    # a medicine (2) in the cup (0), both seen at the same frames before it went in: answered
+    # with the cup's box, handed over with the cup: one member, m = 1 - 0.05 * 0.45
+    box = (100.0, 100.0, 200.0, 200.0)
+    by_id = {0: _view(0, list(range(0, 51, 2))), 2: _view(2, list(range(0, 31, 2)))}
+    pp = PluralParams()
+    m = {0: 0.95, 2: 0.55}
+    one = _merge_fragments(m, {0: box, 2: box}, by_id, pp, 0.9, frozenset({2}), {0: 0, 2: 0})
+    assert list(one) == [0] and one[0][1] == [0, 2]
+    assert one[0][0] == pytest.approx(1 - 0.05 * 0.45, rel=1e-12)
+    # without the carry (each answered alone, the same box) they were seen together: two
+    assert list(_merge_fragments(m, {0: box, 2: box}, by_id, pp, 0.9, frozenset({2}))) == [0, 2]
+    # two balls (1, 2) in one box (3), seen together before: the box joins the likelier ball,
+    # the other ball stays a member of its own
+    by_id = {1: _view(1, list(range(0, 31, 2))), 2: _view(2, list(range(0, 41, 2))),
+             3: _view(3, list(range(0, 51, 2)))}
+    m = {1: 0.9, 2: 0.8, 3: 0.1}
+    carriers = {1: 3, 2: 3, 3: 3}
+    out = _merge_fragments(m, {1: box, 2: box, 3: box}, by_id, pp, 0.9, frozenset({1, 2}),
+                           carriers)
+    assert {k: g for k, (_, g) in out.items()} == {1: [1, 3], 2: [2]}
+    assert out[1][0] == pytest.approx(1 - 0.1 * 0.9, rel=1e-12) and out[2][0] == 0.8
+
+
 def test_the_set_p_is_its_raw_value_through_the_calibration_map():
     b = Belief.from_log(three_cups_log())
     s = b.posterior("Give me all the cups I moved").answer_set
