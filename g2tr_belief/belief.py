@@ -44,7 +44,7 @@ from .lookalikes import resolve_holders
 from .measurements import HAND_LABELS, MeasurementBuilder, MeasurementState
 from .observations import Detections, Observation, ObservationLog, Track, VideoInfo
 from .params import BeliefParams
-from .plural import answer_set, membership
+from .plural import answer_set, membership, partner_hypotheses
 from .posterior import Posterior, answer_query, mix_posteriors
 from .query import Query, parse_instruction
 from .track_store import TrackStore, TrackStoreState
@@ -369,20 +369,30 @@ class Belief:
                     segs: Sequence[Segment], holders: Mapping[int, HolderBelief],
                     parts: Mapping[int, int], frame: int) -> AnswerSet:
         """The answer set of a plural request (:mod:`.plural`): each track's membership under
-        each reading, weighed by the readings' probabilities."""
+        each reading, weighed by the readings' probabilities; where the request names one
+        partner object ("in *the brown box*") and several tracks may be it, one membership
+        for each (:func:`~g2tr_belief.plural.partner_hypotheses`), the set read from their
+        mixture."""
         ev, v = self._evidence, self.video
-        m: dict[int, float] = {}
-        for r in readings:
-            rq = replace(r.query, count=q.count) if len(readings) > 1 or q.alternatives else q
-            mr = membership(rq, tracks, segs, holders,
-                            ev.time_answers(ev.question_for(rq), self.cards), v.fps, v.n_frames,
-                            params=self.params.plural, posterior=self.params.posterior,
-                            segments=self.params.segments)
-            for k, x in mr.items():
-                m[k] = m.get(k, 0.0) + r.p * x
-        return answer_set(q.count if q.count is not None else "all", m, tracks, holders, frame,
-                          parts, params=self.params.plural,
-                          same_box_iou=self.params.posterior.same_box_iou)
+        hyps = partner_hypotheses(q, tracks, self.params.plural) or [(1.0, {})]
+        mix: list[tuple[float, dict[int, float]]] = []
+        for prior, fix in hyps:
+            m: dict[int, float] = {}
+            for r in readings:
+                rq = replace(r.query, count=q.count) if len(readings) > 1 or q.alternatives \
+                    else q
+                mr = membership(rq, tracks, segs, holders,
+                                ev.time_answers(ev.question_for(rq), self.cards), v.fps,
+                                v.n_frames, params=self.params.plural,
+                                posterior=self.params.posterior, segments=self.params.segments,
+                                partner_of=fix or None)
+                for k, x in mr.items():
+                    m[k] = m.get(k, 0.0) + r.p * x
+            mix.append((prior, m))
+        return answer_set(q.count if q.count is not None else "all", mix[0][1], tracks, holders,
+                          frame, parts, params=self.params.plural,
+                          same_box_iou=self.params.posterior.same_box_iou,
+                          mixture=mix if len(mix) > 1 else None)
 
     def _answer(self, q: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
                 holders: Mapping[int, HolderBelief], parts: Mapping[int, int],

@@ -309,9 +309,7 @@ def _partners_move(tv: TrackView, seen: SeenBoxes, far_frame: int,
                    far_box: NDArray[np.float64], end_box: NDArray[np.float64], end: int,
                    fps: float, p: SegmentParams) -> tuple[dict[int, float], str]:
     """Who the moving track met: the object it ended on (stack, cover), else the one closest at
-    its far point (pour), of the tracks seen since ``partner_window_s`` before the far point
-    (and, beside it, within that window of it). ``seen`` holds every track's seen boxes (all
-    read at once)."""
+    its far point (pour). ``seen`` holds every track's seen boxes (all read at once)."""
     win = int(round(p.partner_window_s * fps))
     ob, has_ob = seen.boxes_at(end)
     # overlap_fraction(ob, end_box) of every track's box at the end, the same arithmetic
@@ -328,9 +326,7 @@ def _partners_move(tv: TrackView, seen: SeenBoxes, far_frame: int,
     scale = max(p.beside_scale_sizes * float(np.sqrt(box_area(far_box))), p.min_scale_px)
     near = np.exp(-np.hypot(dx, dy) / scale)
     last = seen.last_seen
-    # a track last seen before the move's far point (less the window) is hidden elsewhere (in
-    # a holder): its last box is no object the mover met
-    other = (seen.ids != tv.id) & (last >= far_frame - win)
+    other = seen.ids != tv.id
     # it ended on top of another track: covered if that one vanished then, else stacked on
     on = other & has_ob & (ov > p.on_top_overlap)
     if on.any():
@@ -339,7 +335,7 @@ def _partners_move(tv: TrackView, seen: SeenBoxes, far_frame: int,
         under = dict(zip(seen.ids[on].tolist(), w[on].tolist(), strict=True))
         vanished_any = bool((on & (last <= end + win)).any())
         return _normalise(under), "covered" if vanished_any else "under"
-    keep = other & has_fb & seen.seen_near(far_frame, win) & (near > p.beside_min_weight)
+    keep = other & has_fb & (near > p.beside_min_weight)
     beside = dict(zip(seen.ids[keep].tolist(), near[keep].tolist(), strict=True))
     return _normalise(beside), "beside"
 

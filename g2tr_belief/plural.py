@@ -59,6 +59,7 @@ box at the answer frame (containment: a ball in the box answers with the box's b
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
@@ -80,11 +81,11 @@ from .interaction import (
 )
 from .likelihoods import EventTimeCard
 from .posterior import PosteriorParams, _contains_loglik, _words_match
-from .query import ALL, Query
+from .query import ALL, Query, parse_count
 from .verbs import VerbTable, default_table
 
 __all__ = ["PluralParams", "Member", "AnswerSet", "membership", "answer_set", "calibrated",
-           "count_weights", "time_lr",
+           "count_weights", "time_lr", "definite_partner", "partner_hypotheses",
            "visited", "trips", "stops", "lean", "tilt_lr", "tilts"]
 
 
@@ -167,27 +168,82 @@ def _ref_fit(tv: TrackView, ref: str, top: Mapping[str, float]) -> float:
     return _words_match(tv, ref) / t if t > 0 else 0.0
 
 
-def _other_fit(seg: Segment, j: int, query: Query, ref: str, by_id: Mapping[int, TrackView],
-               top: Mapping[str, float], pp: PluralParams) -> float:
-    """How well the other participant of ``seg`` (for track ``j`` in the asked role) fits
-    ``ref`` (:func:`_ref_fit`): the partners' fits weighted by their mass when ``j`` is the
-    acted-on track, the acted-on track's fit when ``j`` is a partner."""
+def _other_fit(seg: Segment, j: int, rel: Mapping[int, float], pp: PluralParams) -> float:
+    """How well the other participant of ``seg`` (for track ``j`` in the asked role) fits the
+    partner words, each track's fit ``rel`` (:func:`_ref_fit`, or the one partner of a
+    hypothesis): the partners' fits weighted by their mass when ``j`` is the acted-on track,
+    the acted-on track's fit when ``j`` is a partner."""
     if j == seg.track:
-        v = sum(q * _ref_fit(by_id[k], ref, top) for k, q in seg.partners.items() if k in by_id)
+        v = sum(q * rel.get(k, 0.0) for k, q in seg.partners.items())
     else:
-        v = _ref_fit(by_id[seg.track], ref, top) if seg.track in by_id else 0.0
+        v = rel.get(seg.track, 0.0)
     return max(min(v, 1.0), pp.partner_floor)
+
+
+def _partner_fits(query: Query, tracks: Sequence[TrackView],
+                  partner_of: Mapping[str, int] | None = None) -> dict[str, dict[int, float]]:
+    """Partner words -> track id -> its fit (:func:`_ref_fit`); a ref that ``partner_of``
+    names is that one track (fit 1), the others none."""
+    refs = [r.ref for r in query.relations if r.kind == "partner" and isinstance(r.ref, str)]
+    out: dict[str, dict[int, float]] = {}
+    for ref in refs:
+        if partner_of is not None and ref in partner_of:
+            out[ref] = {partner_of[ref]: 1.0}
+            continue
+        top = {ref: max((_words_match(tv, ref) for tv in tracks), default=0.0)}
+        out[ref] = {tv.id: _ref_fit(tv, ref, top) for tv in tracks}
+    return out
+
+
+def definite_partner(query: Query, ref: str) -> bool:
+    """Whether the partner words ``ref`` name one object ("in *the brown box*": the request's
+    "the", "this", "that" or "my" before them and a singular noun), so that every member shares
+    it; "the balls", "a cup" (each ball under a cup of its own) name no one object."""
+    words = ref.lower().split()
+    if not words or parse_count("the " + ref) is not None or \
+            any(w in ("something", "anything", "one", "ones") for w in words):
+        return False
+    pat = r"\b(the|this|that|my|your)\s+" + r"\s+".join(re.escape(w) for w in words) + r"\b"
+    return re.search(pat, " ".join(query.instruction.lower().split())) is not None
+
+
+def partner_hypotheses(query: Query, tracks: Sequence[TrackView], pp: PluralParams | None = None
+                       ) -> list[tuple[float, dict[str, int]]]:
+    """Which track each definite partner (:func:`definite_partner`) is, as hypotheses with
+    their prior: the product over the refs of each track's fit to the words (``_words_match``)
+    over the fits' sum, for the tracks fitting at least ``partner_floor`` of the best one (a
+    worse fit is the floor's misreading anyway). ``[]`` when no partner is definite or only one
+    track fits (nothing to tell apart)."""
+    pp = pp or PluralParams()
+    per_ref: list[tuple[str, list[tuple[int, float]]]] = []
+    for r in query.relations:
+        if r.kind != "partner" or not isinstance(r.ref, str) or not definite_partner(query, r.ref):
+            continue
+        fits = [(tv.id, _words_match(tv, r.ref)) for tv in tracks]
+        top = max((f for _, f in fits), default=0.0)
+        keep = [(k, f) for k, f in fits if top > 0 and f >= pp.partner_floor * top]
+        if len(keep) >= 2:
+            z = sum(f for _, f in keep)
+            per_ref.append((r.ref, [(k, f / z) for k, f in keep]))
+    if not per_ref:
+        return []
+    out: list[tuple[float, dict[str, int]]] = [(1.0, {})]
+    for ref, opts in per_ref:
+        out = [(w * q, {**fix, ref: k}) for w, fix in out for k, q in opts]
+    return out
 
 
 def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment],
                holders: Mapping[int, HolderBelief],
                time_answers: Sequence[tuple[float, EventTimeCard]], fps: float, n_frames: int,
                params: PluralParams | None = None, posterior: PosteriorParams | None = None,
-               table: VerbTable | None = None, segments: SegmentParams | None = None
-               ) -> dict[int, float]:
+               table: VerbTable | None = None, segments: SegmentParams | None = None,
+               partner_of: Mapping[str, int] | None = None) -> dict[int, float]:
     """``m_j`` for every track (module docstring): track id -> probability in [0, 1]; each
     move segment is read trip by trip (:func:`trips`, with the extraction's ``segments``
-    thresholds for a trip's partners)."""
+    thresholds for a trip's partners). ``partner_of``: partner words -> the one track they
+    name under a hypothesis (:func:`partner_hypotheses`); other partner words are read by
+    their fit relative to the best track (:func:`_ref_fit`)."""
     pp = params or PluralParams()
     post = posterior or PosteriorParams()
     ip = IdentityParams()
@@ -200,14 +256,14 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
                 fit[tv.id] *= min(1.0, math.exp(float(v)))
     if query.verb is None:
         return fit
-    partners = [r.ref for r in query.relations if r.kind == "partner" and isinstance(r.ref, str)]
-    top = {ref: max((_words_match(tv, ref) for tv in tracks), default=0.0) for ref in partners}
+    rel = _partner_fits(query, tracks, partner_of)
     prior = pp.event_prior / (1.0 - pp.event_prior)
     # (track, chance that it took part in the asked role, span) for every segment
     chances: dict[int, list[tuple[float, int, int]]] = {tv.id: [] for tv in tracks}
     th = (table or default_table()).thresholds
     pieces = (piece for s0 in segs if not _back_in_place(s0, by_id, pp)
-              for piece in trips(s0, by_id, fps, pp, segments))
+              for piece in trips(_seen_partners(s0, by_id, fps, segments), by_id, fps, pp,
+                                 segments))
     for s, round_trip in pieces:
         s = _on_top(s, by_id, pp) if query.verb == "stack" else s
         tilting = query.verb in _TILTING
@@ -241,15 +297,15 @@ def membership(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segment
                          n_frames, post.pad_s) * beside[j][3] if beside and j in beside \
                 else whole * own
             q = shape * tl / (1.0 + shape * tl) * r
-            for ref in partners:
-                q *= _other_fit(s, j, query, ref, by_id, top, pp)
+            for fits in rel.values():
+                q *= _other_fit(s, j, fits, pp)
             chances[j].append((min(q, 1.0), s.start, s.end))
     if query.verb in _TILTING:
-        for j, q, a, e in _tilts_in_place(query, tracks, by_id, partners, top, time_answers,
+        for j, q, a, e in _tilts_in_place(query, tracks, by_id, rel, time_answers,
                                           fps, n_frames, prior, pp, post):
             if j in chances:
                 chances[j].append((q, a, e))
-    for j, (q, at) in _held(query, holders, by_id, partners, top, pp).items():
+    for j, (q, at) in _held(query, holders, rel, pp).items():
         if j in chances:
             chances[j].append((q, at, at))
     return {k: fit[k] * _took_part(chances[k], int(round(post.same_track_event_s * fps)))
@@ -291,7 +347,7 @@ def tilts(tv: TrackView, fps: float, pp: PluralParams
 
 
 def _tilts_in_place(query: Query, tracks: Sequence[TrackView], by_id: Mapping[int, TrackView],
-                    partners: Sequence[str], top: Mapping[str, float],
+                    rel: Mapping[str, Mapping[int, float]],
                     time_answers: Sequence[tuple[float, EventTimeCard]], fps: float,
                     n_frames: int, prior: float, pp: PluralParams, post: PosteriorParams
                     ) -> list[tuple[int, float, int, int]]:
@@ -326,14 +382,14 @@ def _tilts_in_place(query: Query, tracks: Sequence[TrackView], by_id: Mapping[in
                 continue
             j, o = (aimed, tv.id) if query.role == "target" else (tv.id, aimed)
             q = q0
-            for ref in partners:
-                q *= max(min(_ref_fit(by_id[o], ref, top), 1.0), pp.partner_floor)
+            for fits in rel.values():
+                q *= max(min(fits.get(o, 0.0), 1.0), pp.partner_floor)
             out.append((j, q, a, e))
     return out
 
 
-def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int, TrackView],
-          partners: Sequence[str], top: Mapping[str, float], pp: PluralParams
+def _held(query: Query, holders: Mapping[int, HolderBelief],
+          rel: Mapping[str, Mapping[int, float]], pp: PluralParams
           ) -> dict[int, tuple[float, int]]:
     """Containment as evidence of a holding event (put in, covered): track -> (chance, frame it
     was last seen). The held object of "everything I put in the box" is inside a holder that
@@ -346,9 +402,8 @@ def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int,
 
     def pf(k: int) -> float:
         f = 1.0
-        for ref in partners:
-            f *= max(min(_ref_fit(by_id[k], ref, top), 1.0), pp.partner_floor) if k in by_id \
-                else pp.partner_floor
+        for fits in rel.values():
+            f *= max(min(fits.get(k, 0.0), 1.0), pp.partner_floor)
         return f
 
     out: dict[int, tuple[float, int]] = {}
@@ -366,6 +421,25 @@ def _held(query: Query, holders: Mapping[int, HolderBelief], by_id: Mapping[int,
                 holding[k] = (1.0 - (1.0 - q0) * (1.0 - h.p * pf(j)), min(at, hb.since))
     res = out if query.role == held_role else holding
     return {k: (min(q, 1.0), at) for k, (q, at) in res.items()}
+
+
+def _seen_partners(seg: Segment, by_id: Mapping[int, TrackView], fps: float,
+                   segments: SegmentParams | None = None) -> Segment:
+    """``seg`` without the partners of a move that were last seen before it began (less the
+    extraction's ``partner_window_s``): hidden for good by then (a medicine put in the cup
+    earlier), their last box is where they were, not an object the mover met; the others'
+    weights renormalised. A move left with no partner on top of it is beside none."""
+    if seg.kind != "move" or not seg.partners:
+        return seg
+    win = int(round((segments or SegmentParams()).partner_window_s * fps))
+    keep = {k: v for k, v in seg.partners.items()
+            if k in by_id and by_id[k].n_seen and by_id[k].last_seen >= seg.start - win}
+    if len(keep) == len(seg.partners):
+        return seg
+    z = sum(keep.values())
+    if not keep or z <= 0:
+        return replace(seg, partners={}, partner_kind="beside")
+    return replace(seg, partners={k: v / z for k, v in keep.items()})
 
 
 def _back_in_place(seg: Segment, by_id: Mapping[int, TrackView], pp: PluralParams) -> bool:
@@ -779,14 +853,26 @@ def calibrated(p: float, pp: PluralParams) -> float:
 def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackView],
                holders: Mapping[int, HolderBelief], frame: int,
                parts: Mapping[int, int] | None = None, params: PluralParams | None = None,
-               same_box_iou: float = 0.9) -> AnswerSet:
-    """The most probable set for ``count`` from the memberships ``m`` (module docstring)."""
+               same_box_iou: float = 0.9,
+               mixture: Sequence[tuple[float, Mapping[int, float]]] | None = None) -> AnswerSet:
+    """The most probable set for ``count`` from the memberships ``m`` (module docstring).
+
+    ``mixture``: memberships under hypotheses of which object a definite partner is
+    (:func:`partner_hypotheses`), each with its prior, in place of ``m``: every member shares
+    the hypothesis's partner ("everything I put in *the brown box*": the balls of one box,
+    never of two). The set's probability is ``sum_h prior_h w(|S|) P_h(exactly S) / sum_h
+    prior_h Z_h`` with ``Z_h = sum_n w(n) e_n`` under ``h`` (the chance that the request's
+    presupposition, one member or several, holds under ``h``): a partner that took part in
+    nothing the words ask for is unlikely to be the one meant. The candidates are each
+    hypothesis's best set; a member's ``p`` and the membership are the hypotheses' average,
+    weighted by ``prior_h Z_h``."""
     pp = params or PluralParams()
+    hyps = [(1.0, m)] if mixture is None else [(float(q), mh) for q, mh in mixture]
     by_id = {tv.id: tv for tv in tracks}
     cache: dict[int, dict[int | str, float]] = {}
     boxes: dict[int, tuple[float, float, float, float] | None] = {}
     carriers: dict[int, int | str] = {}
-    for k in m:
+    for k in {k for _, mh in hyps for k in mh}:
         cd = carrier_distribution(k, holders, cache)
         c = max(cd, key=lambda x: cd[x])
         if parts and isinstance(c, int) and c in parts:
@@ -796,26 +882,62 @@ def answer_set(count: int | str, m: Mapping[int, float], tracks: Sequence[TrackV
         boxes[k] = None if cb is None else (float(cb[0]), float(cb[1]), float(cb[2]),
                                             float(cb[3]))
     held = frozenset(k for k, c in carriers.items() if c != k)
-    merged = _merge_fragments(m, boxes, by_id, pp, same_box_iou, held, carriers)
-    ranked = sorted(merged, key=lambda k: -merged[k][0])
-    ps = [min(max(merged[k][0], 0.0), 1.0) for k in ranked]
-    e = _count_distribution(ps)
-    # joint[n]: p(the n most probable are the members and no other), under independence
-    joint = np.array([math.prod(ps[:n]) * math.prod(1.0 - x for x in ps[n:])
-                      for n in range(len(ps) + 1)])
-    if count == ALL:
-        w = count_weights(len(ps), pp)
-        n = int(np.argmax(w * joint)) if (w * joint).max() > 0 else min(1, len(ps))
-        z = float(w @ e)
-        p_set = float(w[n] * joint[n]) / z if z > 0 else 0.0
-    else:
-        n = min(int(count), len(ps))
-        p_set = float(joint[n] / e[n]) if e[n] > 0 else 0.0
+    read = []  # per hypothesis: (prior, groups, ranked, ps, count weights, Z, best n)
+    for q, mh in hyps:
+        merged = _merge_fragments(mh, boxes, by_id, pp, same_box_iou, held, carriers)
+        ranked = sorted(merged, key=lambda k: -merged[k][0])
+        ps = [min(max(merged[k][0], 0.0), 1.0) for k in ranked]
+        e = _count_distribution(ps)
+        # joint[n]: p(the n most probable are the members and no other), under independence
+        joint = np.array([math.prod(ps[:n]) * math.prod(1.0 - x for x in ps[n:])
+                          for n in range(len(ps) + 1)])
+        if count == ALL:
+            w = count_weights(len(ps), pp)
+            n = int(np.argmax(w * joint)) if (w * joint).max() > 0 else min(1, len(ps))
+        else:
+            n = min(int(count), len(ps))
+            w = np.zeros(len(ps) + 1)
+            w[n] = 1.0
+        read.append((q, merged, ranked, ps, w, float(w @ e), n, float(w[n] * joint[n])))
+    z = sum(q * zh for q, _, _, _, _, zh, _, _ in read)
+
+    def set_p(tracks_in: set[int], h: int) -> float:
+        """``w(|S|) P_h(exactly S)``: the groups of hypothesis ``h`` holding a track of S."""
+        _, merged, ranked, ps, w, _, _, _ = read[h]
+        inside = [any(t in tracks_in for t in merged[k][1]) for k in ranked]
+        v = math.prod(x if i else 1.0 - x for x, i in zip(ps, inside, strict=True))
+        return float(w[sum(inside)]) * v
+
+    best: tuple[float, int] | None = None
+    for h, (_, merged, ranked, _, _, _, n, own) in enumerate(read):
+        tracks_in = {t for k in ranked[:n] for t in merged[k][1]}
+        num = sum(q * (own if g == h else set_p(tracks_in, g))
+                  for g, (q, *_rest) in enumerate(read))
+        if best is None or num > best[0]:
+            best = (num, h)
+    assert best is not None
+    num, h = best
+    post = [q * zh / z if z > 0 else q for q, _, _, _, _, zh, _, _ in read]
+    _, merged, ranked, ps, _, _, n, _ = read[h]
     chosen = ranked[:n]
-    psd = dict(zip(ranked, ps, strict=True))
-    members = tuple(Member(id=f"t{k}", p=psd[k], box=boxes[k],
+
+    def member_p(k: int) -> float:
+        if len(read) == 1:
+            return ps[ranked.index(k)]
+        v = 0.0
+        for wt, (_, mg, rk, pg, *_rest) in zip(post, read, strict=True):
+            v += wt * max((pg[i] for i, g in enumerate(rk) if k in mg[g][1]), default=0.0)
+        return v / max(sum(post), 1e-300)
+
+    members = tuple(Member(id=f"t{k}", p=member_p(k), box=boxes[k],
                            carrier=None if carriers[k] == GONE else f"t{carriers[k]}")
                     for k in chosen)
-    raw = float(min(p_set, 1.0))
-    return AnswerSet(count=count, members=members, p=calibrated(raw, pp), membership=dict(m),
+    raw = float(min(num / z, 1.0)) if z > 0 else 0.0
+    if len(read) == 1:
+        membership = dict(m if mixture is None else hyps[0][1])
+    else:
+        tot = max(sum(post), 1e-300)
+        membership = {k: sum(wt * mh.get(k, 0.0) for wt, (_, mh) in zip(post, hyps, strict=True))
+                      / tot for k in carriers}
+    return AnswerSet(count=count, members=members, p=calibrated(raw, pp), membership=membership,
                      p_raw=raw)

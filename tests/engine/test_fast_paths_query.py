@@ -167,7 +167,7 @@ def _move_loop(tv, seen, far_frame, far_box, end_box, end, fps, p):
     vanished_any = False
     for i, other in enumerate(seen.views):
         k = other.id
-        if k == tv.id or last[i] < far_frame - win:  # hidden since before the far point
+        if k == tv.id:
             continue
         if has_ob[i]:
             o = float(ov[i])
@@ -175,7 +175,7 @@ def _move_loop(tv, seen, far_frame, far_box, end_box, end, fps, p):
                 vanished = far_frame - win <= last[i] <= end + win
                 under[k] = o * (p.covered_weight if vanished else 1.0)
                 vanished_any = vanished_any or last[i] <= end + win
-        if has_fb[i] and other.seen_near(far_frame, win):
+        if has_fb[i]:
             beside[k] = float(near[i])
     if under:
         return _normalise(under), "covered" if vanished_any else "under"

@@ -215,20 +215,3 @@ def test_reversals_of_a_rubbing_track():
     assert segment_shape(s) == "rubbed"
     assert verb_likelihood(s, "wipe") == 1.0
     assert math.isclose(verb_likelihood(s, "pour"), 0.15)
-
-
-def test_a_track_hidden_since_before_a_move_is_not_the_partner_it_ended_on():
-    """A ball put in the cup at frame 9 (its last box inside the cup's); a second ball carried
-    onto the cup from frame 30 to 40: it ends on the cup, not on the first ball's stale box."""
-    f = np.arange(60)
-    cup = track(1, np.tile([200.0, 100.0], (60, 1)), f, size=40.0, cls="cup")
-    first = track(2, np.tile([200.0, 100.0], (10, 1)), np.arange(10), cls="ball")
-    x = np.clip(100 + 10 * (f - 30), 100, 200)
-    mover = track(0, np.stack([x, np.full(60, 100)], axis=1), f, cls="ball")
-    segs = extract_segments([mover, cup, first], 60, FPS)
-    (s,) = [s for s in segs if s.track == 0]
-    # the end box [190, 90, 210, 110] covers 400 / 1600 = 0.25 of the cup's (under
-    # on_top_overlap 0.3), all of the first ball's stale box; the first ball was last seen at
-    # frame 9, before the far point 40 less the window (10 frames): only the cup is beside
-    assert (s.kind, s.start, s.end) == ("move", 21, 49)
-    assert s.partner_kind == "beside" and s.partners == {1: pytest.approx(1.0)}

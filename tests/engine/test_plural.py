@@ -269,6 +269,59 @@ def test_a_track_and_its_carrier_are_one_answer_two_balls_in_a_box_stay_two():
     assert out[1][0] == pytest.approx(1 - 0.1 * 0.9, rel=1e-12) and out[2][0] == 0.8
 
 
+def test_a_definite_partner_is_one_object_every_member_shares():
+    from g2tr_belief.plural import definite_partner, partner_hypotheses
+
+    q = parse_instruction("Grab all the things I put in the brown box")
+    assert definite_partner(q, "brown box")
+    assert not definite_partner(parse_instruction("Give me every ball I covered with a cup"),
+                                "cup")  # a cup of its own for each ball
+    assert not definite_partner(parse_instruction("Where are the boxes I put the balls in?"),
+                                "balls")
+    # two boxes (4, 5), no colour named by any detector: each fits "brown box" 1 * 0.3
+    # (words_unknown); a ball fits 0.02 * 0.3, under partner_floor 0.05 of the best: no partner
+    def v(k, cls, x):
+        fr = np.arange(11)
+        return TrackView(id=k, frames=fr, boxes=np.tile([x, 10.0, x + 20.0, 30.0], (11, 1)),
+                         seen=np.ones(11, dtype=bool), class_logp={cls: 0.0})
+
+    tracks = [v(1, "ball", 0.0), v(2, "ball", 40.0), v(3, "ball", 80.0), v(4, "box", 120.0),
+              v(5, "box", 160.0)]
+    hyps = partner_hypotheses(q, tracks)
+    assert hyps == [(pytest.approx(0.5, rel=1e-12), {"brown box": 4}),
+                    (pytest.approx(0.5, rel=1e-12), {"brown box": 5})]
+    # balls 1 and 2 went into box 4, ball 3 into box 5: each hypothesis's memberships
+    m4 = {1: 0.9, 2: 0.8, 3: 0.1, 4: 0.0, 5: 0.0}
+    m5 = {1: 0.1, 2: 0.1, 3: 0.85, 4: 0.0, 5: 0.0}
+    s = answer_set(ALL, m4, tracks, {}, 10, mixture=[(0.5, m4), (0.5, m5)])
+    assert [x.id for x in s.members] == ["t1", "t2"]
+
+    def score(m, sub):
+        w = 0.0 if not sub else 0.05 if len(sub) == 1 else 1.0
+        return w * math.prod(m[k] if k in sub else 1 - m[k] for k in m)
+
+    def z(m):
+        return sum(score(m, {k for k, b in zip(m, bits, strict=True) if b})
+                   for bits in itertools.product((0, 1), repeat=len(m)))
+
+    # p(S) = sum_h 0.5 w(|S|) P_h(S) / sum_h 0.5 Z_h: box 5 held one ball, so "all the things"
+    # (several presumed) makes it the less likely partner
+    want = (score(m4, {1, 2}) + score(m5, {1, 2})) / (z(m4) + z(m5))
+    assert s.p_raw == pytest.approx(want, rel=1e-12)
+    post = [z(m4) / (z(m4) + z(m5)), z(m5) / (z(m4) + z(m5))]
+    assert s.members[0].p == pytest.approx(post[0] * 0.9 + post[1] * 0.1, rel=1e-12)
+    assert s.membership[3] == pytest.approx(post[0] * 0.1 + post[1] * 0.85, rel=1e-12)
+    # a single hypothesis is the plain answer set
+    assert answer_set(ALL, m4, tracks, {}, 10, mixture=[(1.0, m4)]) == \
+        answer_set(ALL, m4, tracks, {}, 10)
+    # a count of two: p(S) = sum_h P_h(S) / sum_h e_2 under h
+    s2 = answer_set(2, m4, tracks, {}, 10, mixture=[(0.5, m4), (0.5, m5)])
+    e2 = [sum(score(m, {a, b}) for a, b in itertools.combinations(m, 2)) for m in (m4, m5)]
+    assert [x.id for x in s2.members] == ["t1", "t2"]
+    assert s2.p_raw == pytest.approx((score(m4, {1, 2}) + score(m5, {1, 2})) / sum(e2),
+                                     rel=1e-12)
+
+
 def test_the_set_p_is_its_raw_value_through_the_calibration_map():
     b = Belief.from_log(three_cups_log())
     s = b.posterior("Give me all the cups I moved").answer_set

@@ -300,3 +300,27 @@ def test_a_stop_pours_into_the_object_its_tilt_points_at_most_and_not_into_a_hid
     assert set(plain) == {2, 3}
     for k in (2, 3):
         assert plain[k] == pytest.approx((1 - math.exp(-2.0), 20, 39, 1.0), rel=1e-12)
+
+
+def test_a_partner_hidden_for_good_before_a_move_began_is_no_partner_of_it(make_view):
+    from dataclasses import replace
+
+    from g2tr_belief.plural import _seen_partners
+
+    # a medicine (2) last seen at frame 108 inside the cup (3); the next one carried onto the
+    # cup from frame 126: the extraction read the stale box as covered (0.69) beside the cup
+    views = {2: make_view(2, np.arange(109), [292.0, 30.0, 332.0, 84.0]),
+             3: make_view(3, np.arange(172), [276.0, 20.0, 348.0, 94.0])}
+    seg = Segment(track=6, start=126, end=150, kind="move", displacement=300.0, path=300.0,
+                  reversals=0, aspect_change=0.0, size=48.0, partners={2: 0.69, 3: 0.31},
+                  partner_kind="covered")
+    # 108 < 126 - partner_window_s 1 s (10 frames): dropped, the cup's weight renormalised
+    out = _seen_partners(seg, views, FPS)
+    assert out.partners == {3: 1.0} and out.partner_kind == "covered"
+    # last seen at 116 = 126 - 10: kept
+    views[2] = make_view(2, np.arange(117), [292.0, 30.0, 332.0, 84.0])
+    assert _seen_partners(seg, views, FPS) is seg
+    # every partner hidden before: beside none
+    alone = replace(seg, partners={2: 1.0})
+    views[2] = make_view(2, np.arange(109), [292.0, 30.0, 332.0, 84.0])
+    assert _seen_partners(alone, views, FPS) == replace(seg, partners={}, partner_kind="beside")
