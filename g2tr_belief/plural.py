@@ -52,7 +52,17 @@ members given that there are ``k``: ``prod_S m prod_{not S} (1 - m) / e_k``. Tha
 kept as ``AnswerSet.p_raw``; the set's ``p`` is it through a calibration map (:func:`calibrated`,
 fitted on a corpus of its own by ``experiments.plural_calib``).
 Tracks that are fragments of one object (seen frames apart, answer boxes coinciding) are one
-member, with ``m = 1 - prod (1 - m_fragment)``. Each member's box is its most probable carrier's
+member, with ``m = 1 - prod (1 - m_fragment)``; so are a track and its carrier (what a member
+holds is handed over with it).
+
+A **definite partner** ("everything I put in *the brown box*") is one object that every member
+shares: where several tracks fit its words (no stream names the colour), each is a hypothesis
+``h`` with its prior (its fit's share, :func:`partner_hypotheses`) and its own memberships, and
+``p(S) = sum_h prior_h w(|S|) P_h(exactly S) / sum_h prior_h Z_h`` (``Z_h`` the presupposition's
+chance under ``h``, the normaliser above), so the balls of one box are never joined with
+those of another. The partners of a move last seen before it began are dropped
+(:func:`_seen_partners`: hidden for good, their last box is stale), and so is an object unseen
+during a stop. Each member's box is its most probable carrier's
 box at the answer frame (containment: a ball in the box answers with the box's box).
 """
 
