@@ -202,8 +202,8 @@ class FrameBoxes(Mapping[int, NDArray[np.float64]]):
             raise ValueError(f"FrameBoxes: frame {frame} is not after {self._frames[-1]}")
         b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
         e = self._n + len(b)
-        if e > len(self._boxes):
-            grown = np.zeros((max(e, 2 * len(self._boxes)), 4))
+        if e > len(self._boxes):  # grown by half, as the tracker's history log
+            grown = np.zeros((max(e, len(self._boxes) + len(self._boxes) // 2), 4))
             grown[: self._n] = self._boxes[: self._n]
             self._boxes = grown
         self._boxes[self._n:e] = b

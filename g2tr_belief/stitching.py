@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence, Set
 from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -326,12 +327,15 @@ def _frame_bitsets(tracks: Sequence[TrackView]) -> list[int]:
 
 
 def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = None,
-                  apart: Set[frozenset[int]] = frozenset()
+                  apart: Set[frozenset[int]] = frozenset(), *, consume: bool = False
                   ) -> tuple[list[TrackView], dict[int, int]]:
     """Join fragments; returns the views and a map from every original id to its stitched id.
 
     ``apart``: pairs of track ids known to be two objects whatever their sightings say (two
-    single-object runs that followed them at the same time, looking at different frames)."""
+    single-object runs that followed them at the same time, looking at different frames).
+    ``consume``: ``tracks`` is a list the caller gives up: its entries are set to ``None`` as
+    the joined views are made, so that each fragment's arrays are freed once its join is made
+    (an hour's views are about 90 MB; a copy of them all beside them was the query's peak)."""
     p = params or StitchParams()
     n = len(tracks)
     seen_sets = _frame_bitsets(tracks)
@@ -417,19 +421,26 @@ def stitch_tracks(tracks: Sequence[TrackView], params: StitchParams | None = Non
         members[ri] |= members.pop(rj)
     out: list[TrackView] = []
     ids: dict[int, int] = {}
+    del shape, blocks, seen_sets
+    spent = cast("list[TrackView | None]", tracks) if consume else None
     for _root, group in sorted(members.items()):
         parts = [tracks[k] for k in sorted(group)]
         v = parts[0] if len(parts) == 1 else merge_views(parts)
         out.append(v)
         for k in group:
             ids[tracks[k].id] = v.id
+        if spent is not None:
+            for k in group:
+                spent[k] = None
+        del parts, v
     out.sort(key=lambda v: v.id)
     return out, ids
 
 
 def attach_orphans(views: Sequence[TrackView], frame_boxes: Mapping[int, NDArray[np.float64]],
                    stepped: NDArray[np.int64], fps: float,
-                   params: StitchParams | None = None) -> list[TrackView]:
+                   params: StitchParams | None = None, *,
+                   consume: bool = False) -> list[TrackView]:
     """``views`` with the boxes no view took given to the view they lie beside (module
     docstring's ``attach_*``): an object rubbed back and forth faster than the tracker's motion
     model follows keeps its track at one end of the rub, and its sightings at the other start
@@ -444,7 +455,11 @@ def attach_orphans(views: Sequence[TrackView], frame_boxes: Mapping[int, NDArray
 
     Worked out for every such frame at once: the (frame, view) pairs, then the boxes of those
     frames whose centre lies within reach of the view's (a sort by frame and centre), then
-    whether a view seen then has the few boxes some view would take."""
+    whether a view seen then has the few boxes some view would take.
+
+    ``consume``: ``views`` is a list the caller gives up; the views that take orphans are
+    replaced in it, each old one freed as its new one is made (a copy of every view beside
+    them all was the query's peak)."""
     p = params or StitchParams()
     if p.attach_sizes <= 0 or not views:
         return list(views)
@@ -542,7 +557,7 @@ def attach_orphans(views: Sequence[TrackView], frame_boxes: Mapping[int, NDArray
     taken = _taken(bx[cj], cf, views, p.attach_iou)
     cj, cv, cf = cj[~taken], cv[~taken], cf[~taken]
     # 5. a view takes its orphans that have attach_min of them within the window
-    out = list(views)
+    out = cast("list[TrackView]", views) if consume else list(views)
     for i in np.unique(cv).tolist():
         mine = cv == i
         fr, bb = cf[mine], bx[cj[mine]]
@@ -550,7 +565,7 @@ def attach_orphans(views: Sequence[TrackView], frame_boxes: Mapping[int, NDArray
         keep_k = cnt >= p.attach_min
         if not keep_k.any():
             continue
-        out[i] = _with_rows(views[i], fr[keep_k], bb[keep_k])
+        out[i] = _with_rows(out[i], fr[keep_k], bb[keep_k])
     return out
 
 

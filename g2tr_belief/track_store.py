@@ -146,18 +146,28 @@ class TrackStore:
                                  colors={k: v / tot for k, v in cols.items()} if tot else {},
                                  origin=origin))
         if p.stitch:
-            # tracker hand-overs first (a track jumping between objects), then fragments joined
-            next_id = max((v.id for v in out), default=-1) + 1
-            pieces: list[TrackView] = []
-            for v in out:
-                parts = split_jumps(v, fps, p.stitching, next_id,
-                                    runs=self._sighting_runs(v))
-                next_id += len(parts) - 1
-                pieces.extend(parts)
-            out = [v for v in pieces if v.n_seen >= p.min_track_seen or v.id in self._run_tracks]
-            out, _ = stitch_tracks(out, p.stitching, apart=self._apart(out))
-            out = attach_orphans(out, self._frame_boxes, stepped, fps, p.stitching)
+            # tracker hand-overs first (a track jumping between objects), then fragments
+            # joined. Each stage gives up its list (``consume``): the fragments and the views
+            # without their orphans are freed as the joined and the grown views are made,
+            # rather than all kept beside them (an hour: 262 MB at the peak for 88 MB of views)
+            out = self._split(out, fps)
+            apart = self._apart(out)
+            out, _ = stitch_tracks(out, p.stitching, apart=apart, consume=True)
+            out = attach_orphans(out, self._frame_boxes, stepped, fps, p.stitching,
+                                 consume=True)
         return out
+
+    def _split(self, views: list[TrackView], fps: float) -> list[TrackView]:
+        """The views split where the tracker jumped between objects
+        (:func:`~.stitching.split_jumps`), the pieces with too few sightings dropped."""
+        p = self.params
+        next_id = max((v.id for v in views), default=-1) + 1
+        pieces: list[TrackView] = []
+        for v in views:
+            parts = split_jumps(v, fps, p.stitching, next_id, runs=self._sighting_runs(v))
+            next_id += len(parts) - 1
+            pieces.extend(parts)
+        return [v for v in pieces if v.n_seen >= p.min_track_seen or v.id in self._run_tracks]
 
     # ------------------------------------------------------------------ checkpoint
     def state(self) -> TrackStoreState:

@@ -454,8 +454,12 @@ class ParticleSet:
             slot = (cum < self._strata(1) * cum[:, -1:]).sum(-1).clamp(max=q.shape[1] - 1)
             rows = torch.arange(N, device=self.device)
         x, P = self.x[rows].clone(), self.P[rows].clone()
-        for i in range(len(a)):
-            sel = torch.nonzero(slot == i + 1)[:, 0]
+        # only the pairs some child switches (each child is one row: the pairs' rows are
+        # disjoint, so their order does not matter); a loop over every look-alike pair was
+        # most of a step among tens of look-alikes
+        for s in torch.unique(slot[slot > 0]).tolist():
+            i = int(s) - 1
+            sel = torch.nonzero(slot == s)[:, 0]
             if len(sel):
                 ia, ib = int(a[i]), int(b[i])
                 x[sel, ia], x[sel, ib] = self.x[rows[sel], ib], self.x[rows[sel], ia]

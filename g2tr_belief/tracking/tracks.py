@@ -156,7 +156,9 @@ class HistoryLog:
             return
         h = self.n
         if h + k > self.frame.shape[0]:
-            new = max(h + k, 2 * self.frame.shape[0])
+            # grown by half (not doubled): an hour's 1.3 million rows held 2^21 (98 MB), and
+            # the old and new arrays stand side by side while the rows are copied
+            new = max(h + k, self.frame.shape[0] + self.frame.shape[0] // 2)
             for name in ("frame", "track", "z", "seen"):
                 old = getattr(self, name)
                 arr = np.zeros((new,) + old.shape[1:], dtype=old.dtype)

@@ -285,3 +285,70 @@ def test_a_long_stretch_is_stepped_within_max_steps(make_view) -> None:
     assert short.source == "particles" and short.p(2) > 0.5
     with pytest.raises(ValueError, match="max_steps"):
         LookalikeParams(max_steps=0)
+
+
+def _switch_children_before(self, ps: float) -> None:
+    """``ParticleSet._switch_children`` before: a loop over every look-alike pair."""
+    import torch
+    p = self.params
+    N, K = self.n, self.K
+    free = self.holder == -1
+    iu = torch.triu_indices(K, K, 1, device=self.device)
+    a, b = iu[0], iu[1]
+    same = (self.groups[a] == self.groups[b]) & (self.groups[a] >= 0)
+    if not bool(same.any()):
+        return
+    a, b = a[same], b[same]
+    c = self.x[..., :2]
+    d = torch.linalg.vector_norm(c[:, a] - c[:, b], dim=-1)
+    sz = self._sizes()
+    gate = p.switch_gate * 0.5 * (sz[:, a] + sz[:, b])
+    close = (d < gate) & free[:, a] & free[:, b]
+    if not bool(close.any()):
+        return
+    probs = close.to(self.x.dtype) * ps
+    stay = (1.0 - probs.sum(-1)).clamp(min=0.0)
+    q = torch.cat([stay[:, None], probs], -1)
+    q = q / q.sum(-1, keepdim=True)
+    rows, slot = torch.nonzero(q > 0, as_tuple=True)
+    expand = len(rows) <= p.max_children * N
+    if not expand:
+        cum = torch.cumsum(q, -1)
+        slot = (cum < self._strata(1) * cum[:, -1:]).sum(-1).clamp(max=q.shape[1] - 1)
+        rows = torch.arange(N, device=self.device)
+    x, P = self.x[rows].clone(), self.P[rows].clone()
+    for i in range(len(a)):
+        sel = torch.nonzero(slot == i + 1)[:, 0]
+        if len(sel):
+            ia, ib = int(a[i]), int(b[i])
+            x[sel, ia], x[sel, ib] = self.x[rows[sel], ib], self.x[rows[sel], ia]
+            P[sel, ia], P[sel, ib] = self.P[rows[sel], ib], self.P[rows[sel], ia]
+    self.x, self.P, self.holder = x, P, self.holder[rows]
+    if expand:
+        self.log_w = self.log_w[rows] + torch.log(q[rows, slot])
+
+
+@pytest.mark.parametrize("max_children", [1, 2, 8])
+def test_switch_children_as_the_loop_over_every_pair(max_children: int) -> None:
+    import torch
+
+    from g2tr_belief.tracking.particles import ParticleSet
+    rng = np.random.default_rng(max_children)
+    K = 12  # a crowd of look-alikes: many close pairs, a few switched in each particle
+    c = rng.uniform(100, 220, size=(K, 2))
+    boxes = np.concatenate([c - 15, c + 15], axis=1)
+    pp = ParticleParams(n_particles=128, p_switch=0.2, p_lost=0.05, max_children=max_children)
+    runs = []
+    for switch in (ParticleSet._switch_children, _switch_children_before):
+        ps = ParticleSet(boxes, torch.Generator().manual_seed(3), pp, groups=[0] * K,
+                         containers=[True] * (K - 1) + [False])
+        ParticleSet._switch_children, old = switch, ParticleSet._switch_children
+        try:
+            for t in range(6):
+                z = boxes[:-1] + t
+                ps.step(z, 1.0)
+        finally:
+            ParticleSet._switch_children = old
+        runs.append((ps.x.clone(), ps.P.clone(), ps.holder.clone(), ps.log_w.clone()))
+    for u, v in zip(*runs, strict=True):
+        assert torch.equal(u, v)

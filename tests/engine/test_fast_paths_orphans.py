@@ -112,12 +112,15 @@ class _Both:
     """track_store's attach_orphans replaced by both implementations, compared at every call."""
 
     def __init__(self) -> None:
-        self.calls = self.changed = 0
+        self.calls = self.changed = self.consumed = 0
 
-    def __call__(self, views, frame_boxes, stepped, fps, params=None):  # noqa: ANN001, ANN204
-        got = attach_orphans(views, frame_boxes, stepped, fps, params)
-        want = _attach_orphans_per_frame(views, frame_boxes, stepped, fps, params)
-        self.changed += _assert_same(got, want, views)
+    def __call__(self, views, frame_boxes, stepped, fps, params=None, *,  # noqa: ANN001, ANN204
+                 consume=False):  # noqa: ANN001
+        before = list(views)
+        want = _attach_orphans_per_frame(before, frame_boxes, stepped, fps, params)
+        got = attach_orphans(views, frame_boxes, stepped, fps, params, consume=consume)
+        self.changed += _assert_same(got, want, before)
+        self.consumed += consume
         self.calls += 1
         return got
 
@@ -135,6 +138,7 @@ def test_orphans_on_bench_streams_equal_the_per_frame_code(monkeypatch: pytest.M
     monkeypatch.setattr(track_store, "attach_orphans", both)
     bench_query(objects, frames, motion)
     assert both.calls == 1 and both.changed >= changed  # some streams' views take orphans
+    assert both.consumed == 1  # the belief's views give up their list
 
 
 @pytest.mark.parametrize("name", sorted(p.name for p in DATA.glob("*.jsonl")))

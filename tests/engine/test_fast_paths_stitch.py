@@ -127,12 +127,17 @@ class _Both:
     """track_store's stitch_tracks replaced by both implementations, compared at every call."""
 
     def __init__(self) -> None:
-        self.calls = self.joined = self.long = 0
+        self.calls = self.joined = self.long = self.consumed = 0
 
-    def __call__(self, tracks, params=None, apart=frozenset()):  # noqa: ANN001, ANN204
-        got = stitch_tracks(tracks, params, apart)
-        self.joined += _assert_same(got, _stitch_tracks_pair_by_pair(tracks, params, apart))
+    def __call__(self, tracks, params=None, apart=frozenset(), *,  # noqa: ANN001, ANN204
+                 consume=False):  # noqa: ANN001
+        want = _stitch_tracks_pair_by_pair(list(tracks), params, apart)
         self.long += sum(tv.n_seen >= 512 for tv in tracks)
+        got = stitch_tracks(tracks, params, apart, consume=consume)
+        self.joined += _assert_same(got, want)
+        if consume:  # the list given up: every entry spent
+            assert all(t is None for t in tracks)
+            self.consumed += 1
         self.calls += 1
         return got
 
@@ -145,7 +150,7 @@ def test_stitching_on_bench_streams_equals_the_pair_loop(monkeypatch: pytest.Mon
     both = _Both()
     monkeypatch.setattr(track_store, "stitch_tracks", both)
     bench_query(objects, frames, motion)
-    assert both.calls == 1
+    assert both.calls == 1 and both.consumed == 1  # the belief's views give up their list
     assert both.long > 0 or frames < 512  # long views: the bounded blocks were read
 
 
