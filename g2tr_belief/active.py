@@ -255,22 +255,41 @@ def expected_gain(question: Question, post: Posterior, tracks: Mapping[int, Trac
     if len(ids) < 2:
         return 0.0
     if isinstance(question, Choose):
-        acc = cards.for_source("choice", source).accuracy * _event_in(post, question.frames)
+        card = cards.for_source("choice", source)
         n = len(question.options)
         if n < 2:
             return 0.0
-        ch = np.full((len(ids), n), 1.0 / n)
-        for r, j in enumerate(ids):
+        opts = np.array(question.options)
+
+        def row(j: int, acc: float) -> NDArray[np.float64]:
             tv = tracks.get(j)
             b = None if tv is None else tv.box_at(question.frame)
+            out = np.full(n, 1.0 / n)
             if b is None:
-                continue
-            iou = iou_matrix(np.asarray(b, dtype=float)[None], np.array(question.options))[0]
+                return out
+            iou = iou_matrix(np.asarray(b, dtype=float)[None], opts)[0]
             k = int(np.argmax(iou))
             if iou[k] >= 0.5:
-                ch[r] = (1 - acc) / (n - 1)
-                ch[r, k] = acc
-        return mutual_information(prior, ch)
+                out[:] = (1 - acc) / (n - 1)
+                out[k] = acc
+            return out
+
+        tied = card.about_last_event if post.query.verb is None else 0.0
+        if tied <= 0:
+            acc = card.accuracy * _event_in(post, question.frames)
+            return mutual_information(prior, np.array([row(j, acc) for j in ids]))
+        # an instruction with no verb, a chooser that answers about the wanted object's last
+        # interaction: a candidate whose last interaction is not in the frames shown is
+        # answered for with the object of one that is (the same row whatever the candidate),
+        # or at random where none is
+        lo, hi = min(question.frames), max(question.frames)
+        last = post.last_interaction
+        shown = [j for j in ids if j in last and last[j][0] <= hi and last[j][1] >= lo]
+        other = np.mean([row(j, card.accuracy) for j in shown], axis=0) if shown \
+            else np.full(n, 1.0 / n)
+        rows = [row(j, card.accuracy) if j not in last or j in shown
+                else tied * other + (1 - tied) * row(j, card.accuracy) for j in ids]
+        return mutual_information(prior, np.array(rows))
     if isinstance(question, ClassOf):
         cc = cards.for_source("class", source)
         words = sorted({tracks[j].top_class or "?" for j in ids if j in tracks} | {"?"})

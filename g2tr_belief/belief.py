@@ -37,7 +37,7 @@ from .containment import HolderBelief, containment_graph, infer_holders
 from .evidence import EvidenceState, EvidenceStore
 from .explain import format_explanation
 from .history import TrackView
-from .identity import choice_windows, identity_loglik
+from .identity import choice_ties, choice_windows, identity_loglik
 from .interaction import Segment, extract_segments
 from .likelihoods import Cards
 from .lookalikes import resolve_holders
@@ -408,7 +408,7 @@ class Belief:
             ev.time_loglik(ev.question_for(q), self.cards, v.fps, v.n_frames), holders,
             frame=frame, n_frames=v.n_frames, fps=v.fps, params=self.params.posterior,
             sub_time_ll=ev.relation_time_logliks(q, self.cards, v.fps, v.n_frames),
-            parts=parts, shown=choice_windows(iev, v.fps))
+            parts=parts, shown=choice_windows(iev, v.fps), tied=choice_ties(iev))
 
     def _smoothed_boxes(self, post: Posterior, tracks: Sequence[TrackView], t: int) -> Posterior:
         """``post`` with each candidate's box at ``t`` from its carrier's smoothed track (where

@@ -227,6 +227,13 @@ def choice_windows(ev: IdentityEvidence, fps: float) -> dict[str, tuple[int, int
     return out
 
 
+def choice_ties(ev: IdentityEvidence) -> dict[str, float]:
+    """Per choice term whose card has ``about_last_event > 0``: that probability (see
+    :class:`~g2tr_belief.likelihoods.ChoiceCard`)."""
+    return {choice_name(i, ch): float(card.about_last_event)
+            for i, (ch, card) in enumerate(ev.choices) if card.about_last_event > 0}
+
+
 def _by_rank_then(matched: NDArray[np.int64], tracks: Sequence[TrackView],
                   side_rank: tuple[str, list[int]], frame: int,
                   seen_within: int) -> NDArray[np.int64]:

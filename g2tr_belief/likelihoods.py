@@ -65,9 +65,16 @@ class EventTimeCard:
 @dataclass(frozen=True, slots=True)
 class ChoiceCard:
     """A visual-prompt chooser: picks the target's option with prob. ``accuracy``, else one of the
-    others uniformly."""
+    others uniformly.
+
+    ``about_last_event``: for an instruction with no verb ("the green lemon"), the probability
+    that the chooser answers about the wanted object's last interaction, as a pipeline that
+    localises an event for every instruction and shows the chooser its frames does (G2TR):
+    shown another interaction it means that one's object, shown none it picks at random. 0
+    (the default): it knows the object wherever it sees it."""
 
     accuracy: float = probability(0.8)
+    about_last_event: float = probability(0.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -193,6 +193,9 @@ class Posterior:
     segment_terms: tuple[tuple[str, NDArray[np.float64]], ...] = ()
     #: a plural request's answer set (:mod:`g2tr_belief.plural`); ``None`` for a singular one
     answer_set: AnswerSet | None = None
+    #: each track's last interaction, ``(first, last)`` frame of the latest-ending segment it
+    #: acts in or is a partner of (tracks with none are absent)
+    last_interaction: Mapping[int, tuple[int, int]] = field(default_factory=dict)
 
     @property
     def box(self) -> tuple[float, float, float, float] | None:
@@ -639,21 +642,113 @@ def _sub_event(query: Query, segs: Sequence[Segment], ids: Sequence[int],
 
 def _shown_terms(segs: Sequence[Segment], framed: Mapping[str, tuple[int, int, float]],
                  contributions: Mapping[str, NDArray[np.float64]], n: int,
-                 n_frames: int) -> NDArray[np.float64]:
-    """``(len(segs) + 1, n)``: the framed answers' log-likelihood per segment and track: the
-    answer's own term where the segment lies in the frames shown, its "another event" value
-    elsewhere; the last row (the event is none of the segments, any frame) mixes the two by the
-    share of the video shown."""
+                 n_frames: int, roles: NDArray[np.float64] | None = None
+                 ) -> NDArray[np.float64]:
+    """``(len(segs) + 1, n)``: the framed answers' log-likelihood per segment and track.
+
+    The chooser answers about the event it was shown, and it means the object that plays the
+    asked role there (``roles``: ``(len(segs), n)``, each segment's role distribution over the
+    tracks). For segment ``s`` as the event and track ``j`` as the target:
+
+    - ``s`` in the frames shown and no other segment filling more of them: the chooser was
+      shown ``s`` and the answer takes its own term for ``j``;
+    - ``s`` in the frames shown but another filling more: ``s`` was the one shown in the ratio
+      of its overlap to the largest; otherwise one of the others was, in proportion to their
+      overlaps, and the answer is about that one's object, the same whatever ``j`` is;
+    - ``s`` outside the frames shown: the second part alone, over every segment shown.
+
+    Where no segment lies in the frames shown (or ``roles`` is ``None``) "another event" is
+    the answer's ``other`` value (a pick at random among the options). The last row (the
+    event is none of the segments, any frame) mixes the own term and the "another event" part
+    by the share of the video shown."""
     out = np.zeros((len(segs) + 1, n))
     starts = np.array([s.start for s in segs], dtype=np.int64)
     ends = np.array([s.end for s in segs], dtype=np.int64)
     for k, (lo, hi, other) in framed.items():
         term = np.asarray(contributions[k], dtype=np.float64)
         inside = (starts <= hi) & (ends >= lo)
-        out[:-1] += np.where(inside[:, None], term[None, :], other)
         share = min(max((hi - lo + 1) / max(n_frames, 1), 0.0), 1.0)
+        if roles is None or not inside.any():
+            out[:-1] += np.where(inside[:, None], term[None, :], other)
+            elsewhere = other
+        else:
+            ov = (np.minimum(ends, hi) - np.maximum(starts, lo) + 1)[inside].astype(float)
+            r = roles[inside]
+            mass = r.sum(axis=1)
+            # each shown segment's object picked with the answer's own likelihood; a segment
+            # with no track in the asked role leaves the pick at random
+            about = np.where(mass > 0, (r @ np.exp(term)) / np.maximum(mass, 1e-300),
+                             math.exp(other))
+            total = float(ov @ about / ov.sum())
+            elsewhere = math.log(total) if total > 0 else -math.inf
+            rows = np.full((len(segs), n), elsewhere)
+            # the event's own segment is the one shown when no other fills more of the frames
+            # shown, else in the ratio of their overlaps; the rest goes to the others
+            own = np.minimum(ov / ov.max(), 1.0)
+            others = ov.sum() - ov
+            rest = np.where(others > 0, (float(ov @ about) - ov * about)
+                            / np.maximum(others, 1e-300), 0.0)
+            with np.errstate(divide="ignore"):
+                rows[inside] = np.log(own[:, None] * np.exp(term)[None, :]
+                                      + ((1.0 - own) * np.maximum(rest, 0.0))[:, None])
+            out[:-1] += rows
         out[-1] += np.logaddexp(math.log(share) + term if share > 0 else -np.inf,
-                                math.log1p(-share) + other if share < 1 else -np.inf)
+                                math.log1p(-share) + elsewhere if share < 1 else -np.inf)
+    return out
+
+
+def _role_matrix(segs: Sequence[Segment], query: Query, ids: Sequence[int],
+                 table: VerbTable | None) -> NDArray[np.float64]:
+    """``(len(segs), len(ids))``: each segment's distribution of the track playing the asked
+    role (:func:`~g2tr_belief.interaction.role_distribution`)."""
+    index = {k: i for i, k in enumerate(ids)}
+    roles = np.zeros((len(segs), len(ids)))
+    for si, s in enumerate(segs):
+        for k, q in role_distribution(s, query.verb, query.role, table=table).items():
+            if k in index:
+                roles[si, index[k]] += q
+    return roles
+
+
+def _last_segments(segs: Sequence[Segment], ids: Sequence[int]) -> NDArray[np.int64]:
+    """Per track of ``ids``: the index of its last segment (the latest-ending one it acts in
+    or is a partner of, weight >= 0.5), -1 where it has none."""
+    last = np.full(len(ids), -1, dtype=np.int64)
+    end = np.full(len(ids), -1, dtype=np.int64)
+    index = {k: i for i, k in enumerate(ids)}
+    for si, s in enumerate(segs):
+        for k in [s.track] + [k for k, w in s.partners.items() if w >= 0.5]:
+            i = index.get(k)
+            if i is not None and s.end > end[i]:
+                end[i], last[i] = s.end, si
+    return last
+
+
+def _tied_identity(segs: Sequence[Segment], query: Query, ids: Sequence[int],
+                   contributions: Mapping[str, NDArray[np.float64]],
+                   shown: Mapping[str, tuple[int, int, float]], tie: Mapping[str, float],
+                   n_frames: int, table: VerbTable | None) -> NDArray[np.float64]:
+    """The identity log-likelihood per track of a query with no verb, where the chooser's
+    answers ``tie`` (name -> probability) are about the wanted object's last interaction.
+
+    With that probability a choice is read as for a query whose event is track ``j``'s last
+    segment (the one it acts in or is a partner of, latest end; :func:`_shown_terms`), and
+    as evidence on the track alone otherwise. A track with no segment keeps the answer's own
+    term. The other contributions add as they are."""
+    n = len(ids)
+    roles = _role_matrix(segs, query, ids, table)
+    last = _last_segments(segs, ids)
+    out = sum((v for k, v in contributions.items() if k not in tie), np.zeros(n))
+    have = last >= 0
+    for k, pi in tie.items():
+        term = np.asarray(contributions[k], dtype=np.float64)
+        rows = _shown_terms(segs, {k: shown[k]}, contributions, n, n_frames, roles)
+        own = term.copy()
+        own[have] = rows[last[have], np.flatnonzero(have)]
+        if pi >= 1.0:
+            out = out + own
+        else:
+            out = out + np.logaddexp(math.log1p(-pi) + term, math.log(pi) + own)
     return out
 
 
@@ -945,7 +1040,8 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                  sub_time_ll: Mapping[int, NDArray[np.float64]] | None = None,
                  parts: Mapping[int, int] | None = None,
                  table: VerbTable | None = None,
-                 shown: Mapping[str, tuple[int, int, float]] | None = None) -> Posterior:
+                 shown: Mapping[str, tuple[int, int, float]] | None = None,
+                 tied: Mapping[str, float] | None = None) -> Posterior:
     """The posterior of ``query`` given everything the belief holds (see the module docstring).
 
     ``table`` is the verb table (:mod:`g2tr_belief.verbs`; the shipped one by default).
@@ -953,7 +1049,9 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     with those frames ``(first, last)`` and the answer's log-likelihood had they shown another
     event (:func:`~g2tr_belief.identity.choice_windows`): for a query with a verb, such an
     answer is about the asked event only where the event lies in those frames, so it enters the
-    joint per segment rather than as evidence on the track alone."""
+    joint per segment rather than as evidence on the track alone. ``tied`` names those of them
+    that, for a query with no verb, are about the wanted object's last interaction with the
+    given probability (:func:`~g2tr_belief.identity.choice_ties`; :func:`_tied_identity`)."""
     p = params or PosteriorParams()
     by_id = {tv.id: tv for tv in tracks}
     ids = [tv.id for tv in tracks]
@@ -983,7 +1081,10 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         target_lp = np.zeros(0)
     elif query.verb is None:
         lp_seen, lp_unseen = math.log1p(-p.p_unseen), math.log(p.p_unseen)
-        both = normalise(np.append(id_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
+        tie = {k: w for k, w in (tied or {}).items() if k in contributions and k in (shown or {})}
+        nv_ll = _tied_identity(segs, query, ids, contributions, shown or {}, tie, n_frames,
+                               table) if tie and segs else id_ll
+        both = normalise(np.append(nv_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
         target_lp, unseen_lp = both[:-1], float(both[-1])
     else:
         sub = _sub_event(query, segs, ids, by_id, fps, p, sub_time_ll, table)
@@ -995,7 +1096,8 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         framed = {k: w for k, w in (shown or {}).items() if k in contributions}
         per_seg, joint_id = None, id_ll
         if framed:
-            per_seg = _shown_terms(segs, framed, contributions, n, n_frames)
+            per_seg = _shown_terms(segs, framed, contributions, n, n_frames,
+                                   _role_matrix(segs, query, ids, table))
             # the identity terms less the framed ones (summed afresh: a certain card's -inf
             # terms cannot be subtracted)
             joint_id = sum((v for k, v in contributions.items() if k not in framed),
@@ -1034,7 +1136,10 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     return Posterior(query=query, frame=frame, fps=fps, candidates=cands, target_p=target_p,
                      event_logp=event_lp, segment_p=tuple(seg_post), contributions=contributions,
                      track_ids=tuple(ids), holders=holders, event=event,
-                     segment_terms=tuple(seg_terms))
+                     segment_terms=tuple(seg_terms),
+                     last_interaction={ids[i]: (segs[si].start, segs[si].end)
+                                       for i, si in enumerate(_last_segments(segs, ids))
+                                       if si >= 0})
 
 
 def _identity_term(segs: Sequence[Segment], query: Query, ids: Sequence[int],
@@ -1131,7 +1236,8 @@ def mix_posteriors(query: Query, weighted: Sequence[tuple[float, Posterior]],
                      target_p=target_p, event_logp=event_lp,
                      segment_p=tuple(seg), contributions=top.contributions,
                      track_ids=top.track_ids, holders=top.holders,
-                     readings=tuple((w, post) for w, post in weighted), event=event)
+                     readings=tuple((w, post) for w, post in weighted), event=event,
+                     last_interaction=top.last_interaction)
 
 
 def _add(groups: list[dict[str, object]], k: int, c: int | str, box: tuple[float, ...] | None,

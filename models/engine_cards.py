@@ -27,10 +27,14 @@ def engine_cards(cards: ModelCards | None = None) -> Cards:
     sigma = math.sqrt(ev.jitter_s ** 2 + 1.0 / 12.0)
     outlier = min(0.95, ev.base_err + 0.5 * (ev.mh_err + ev.mi_err))
     choice = 0.5 * (vlm.choice_accuracy_ss + vlm.choice_accuracy_sc)
+    # The simulated chooser, like G2TR's, is shown frames around an event localised for every
+    # instruction: for one with no verb it answers about the wanted object's last interaction
+    # (models.simulated._Sim.intended), always.
+    tied = 1.0
     referring = desc.accuracy_ss * ev.describe_accuracy
     return Cards.from_dict({
         "event_time": {"sigma_s": sigma, "outlier_p": outlier},
-        "choice": {"accuracy": choice},
+        "choice": {"accuracy": choice, "about_last_event": tied},
         "class": {"accuracy": vlm.class_accuracy},
         "detector": {"p_detect": gd.p_detect, "label_accuracy": gd.dense_label_accuracy,
                      "clutter_per_frame": gd.dense_clutter_rate,

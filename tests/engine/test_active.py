@@ -71,6 +71,30 @@ def test_choice_gain_is_the_binary_channel_of_the_card() -> None:
     assert expected_gain(OccluderOf(f, opts[0]), post, tracks, Cards()) == 0.0
 
 
+def test_a_tied_chooser_tells_nothing_of_candidates_whose_last_interaction_it_is_not_shown(
+        ) -> None:
+    from dataclasses import replace
+
+    log = read_log(DATA / "visible_pick.jsonl")
+    post, tracks = _split_posterior(log, *sorted(Belief.from_log(log).posterior(
+        "Give me the cup").target_p)[:2])
+    a, b = sorted(post.target_p)
+    f = 50
+    opts = tuple(tuple(float(x) for x in tracks[j].box_at(f)) for j in (a, b))
+    q = Choose("Give me the cup", f, opts, (40, 50))
+    tied = Cards.from_dict({"choice": {"about_last_event": 1.0}})
+    acc = tied.choice.accuracy
+    # both last handled at frames 10-20, not shown: the answer is at random whichever is meant
+    away = replace(post, last_interaction={a: (10, 20), b: (10, 20)})
+    assert expected_gain(q, away, tracks, tied) == pytest.approx(0.0, abs=1e-12)
+    # a's last interaction shown, b never handled: each is answered for by itself
+    seen = replace(post, last_interaction={a: (38, 45)})
+    assert expected_gain(q, seen, tracks, tied) == pytest.approx(1 - _h(acc))
+    # a's shown, b's not: b is answered for with a's object, the same row as a's
+    one = replace(post, last_interaction={a: (38, 45), b: (10, 20)})
+    assert expected_gain(q, one, tracks, tied) == pytest.approx(0.0, abs=1e-12)
+
+
 def test_recorded_asker_answers_only_what_it_holds() -> None:
     log = read_log(DATA / "visible_pick.jsonl")
     asker = RecordedAsker(log)

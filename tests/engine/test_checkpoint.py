@@ -97,6 +97,13 @@ def test_a_checkpoint_of_the_belief_before_the_facade_resumes_to_the_same_answer
                              "param.low_score_gate_d2": 40.0, "param.cascade": False,
                              "param.miss_cost": 1.0e6}
             assert {n: v for n, v in new[k].items() if n in old[k]} == old[k]
+        elif k == "cards":  # card fields added since keep their defaults
+            for sec, v in old[k].items():
+                assert {n: x for n, x in new[k][sec].items() if n in v} == v, sec
+            added = {sec: {n: x for n, x in v.items() if n not in old[k].get(sec, {})}
+                     for sec, v in new[k].items()}
+            assert {sec: a for sec, a in added.items() if a} == \
+                {"choice": {"about_last_event": 0.0}}
         else:
             assert new[k] == old[k], k
     # written before the particle set existed, it resumes with the particle set off, as it ran

@@ -187,8 +187,10 @@ def test_the_last_thing_i_touched_is_the_last_interaction_of_any_shape():
 def test_a_choice_counts_for_the_event_it_was_shown():
     # A moved at frames 20-29, B at 70-79; the chooser, shown frames 65-85 (B's move, not A's),
     # picked A's box (accuracy 0.9 over two options). If B's move is the event, the chooser
-    # meant B and erred (0.1); if A's move is, it was shown another event and its answer says
-    # nothing (1/2); if neither, the event lies in the 21 frames shown with probability 0.21
+    # meant B and erred (0.1); if A's move is, it was shown B's move, meant B all the same and
+    # erred (0.1): the answer tells A from B by the "neither" row only, where the event lies
+    # in the 21 frames shown with probability 0.21 (and the chooser answered about it) and
+    # elsewhere with 0.79 (and it answered about B's move)
     tracks = [still(0, 100), still(1, 300)]
     segs = [moved(0, 20, 29), moved(1, 70, 79)]
     q = Query("the thing I moved", verb="move")
@@ -199,9 +201,27 @@ def test_a_choice_counts_for_the_event_it_was_shown():
     assert base.target_p[0] / base.target_p[1] == pytest.approx(9.0, rel=1e-9)
     post = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS,
                         shown={"choice": (65, 85, math.log(0.5))})
-    none_a, none_b = 0.21 * 0.9 + 0.79 * 0.5, 0.21 * 0.1 + 0.79 * 0.5
-    want = (0.98 * 0.5 + 0.02 * 0.49 * none_a) / (0.98 * 0.1 + 0.02 * 0.49 * none_b)
+    none_a, none_b = 0.21 * 0.9 + 0.79 * 0.1, 0.21 * 0.1 + 0.79 * 0.1
+    want = (0.98 * 0.1 + 0.02 * 0.49 * none_a) / (0.98 * 0.1 + 0.02 * 0.49 * none_b)
     assert post.target_p[0] / post.target_p[1] == pytest.approx(want, rel=1e-9)
+    # shown frames 40-60, where nothing moved: the chooser picked at random (1/2) whichever
+    # move was the event
+    blank = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS,
+                         shown={"choice": (40, 60, math.log(0.5))})
+    none_a, none_b = 0.21 * 0.9 + 0.79 * 0.5, 0.21 * 0.1 + 0.79 * 0.5
+    want = (0.98 * 0.5 + 0.02 * 0.49 * none_a) / (0.98 * 0.5 + 0.02 * 0.49 * none_b)
+    assert blank.target_p[0] / blank.target_p[1] == pytest.approx(want, rel=1e-9)
+    # A moved at 20-39, B at 35-54, the chooser shown 30-40: A's move fills 10 of those
+    # frames, B's 6. With A the event, A was the one shown; with B the event, B was shown 6
+    # times in 10 and A's move otherwise, when the chooser meant A (and picked it, 0.9):
+    # 0.6 x 0.1 + 0.4 x 0.9 = 0.42. Neither: the event in the 11 frames shown (0.11) or the
+    # pick about the segments shown, (10 x 0.9 + 6 x 0.1) / 16 = 0.6
+    close = [moved(0, 20, 39), moved(1, 35, 54)]
+    mixed = answer_query(q, tracks, close, contrib, None, {}, frame=N - 1, n_frames=N,
+                         fps=FPS, shown={"choice": (30, 40, math.log(0.5))})
+    none_a, none_b = 0.11 * 0.9 + 0.89 * 0.6, 0.11 * 0.1 + 0.89 * 0.6
+    want = (0.98 * 0.9 + 0.02 * 0.49 * none_a) / (0.98 * 0.42 + 0.02 * 0.49 * none_b)
+    assert mixed.target_p[0] / mixed.target_p[1] == pytest.approx(want, rel=1e-9)
     # shown both moves (frames 0-99): the choice is about whichever was the event, as before
     full = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS,
                         shown={"choice": (0, 99, math.log(0.5))})
@@ -210,3 +230,43 @@ def test_a_choice_counts_for_the_event_it_was_shown():
     still_q = answer_query(Query("the thing"), tracks, segs, contrib, None, {}, frame=N - 1,
                            n_frames=N, fps=FPS, shown={"choice": (65, 85, math.log(0.5))})
     assert still_q.target_p[0] / still_q.target_p[1] == pytest.approx(9.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("text", ["Show me the yellow banana I nudged before stacking the apple",
+                                  "Give me the cup I shoved aside", "the box I was pushing",
+                                  "Hand me the book I slide across"])
+def test_the_rules_parser_reads_pushing_words(text):
+    from g2tr_belief.query import parse_instruction
+
+    assert parse_instruction(text).verb == "push"
+
+
+def test_a_chooser_tied_to_the_last_interaction_reads_a_query_with_no_verb_by_it():
+    # "the thing" (no verb); A moved at 20-29, B never. The chooser picked A's box (0.9 over two
+    # options), and for an instruction with no verb it answers about the wanted object's last
+    # interaction (tied 1). Shown 65-85, where nothing moved: had A been meant, the chooser was
+    # not shown A's move and picked at random (1/2); B has no interaction, its own term (0.1)
+    tracks = [still(0, 100), still(1, 300)]
+    q = Query("the thing")
+    contrib = {"choice": np.log([0.9, 0.1])}
+
+    def odds(segs, shown, tie):
+        post = answer_query(q, tracks, segs, contrib, None, {}, frame=N - 1, n_frames=N,
+                            fps=FPS, shown={"choice": (*shown, math.log(0.5))},
+                            tied={"choice": tie})
+        return post.target_p[0] / post.target_p[1]
+
+    a_moved = [moved(0, 20, 29)]
+    assert odds(a_moved, (65, 85), 1.0) == pytest.approx(0.5 / 0.1, rel=1e-9)
+    # tied half the time: 0.5 x 0.9 + 0.5 x 0.5 against 0.1
+    assert odds(a_moved, (65, 85), 0.5) == pytest.approx(0.7 / 0.1, rel=1e-9)
+    # shown A's move: the answer is about A as it was
+    assert odds(a_moved, (15, 35), 1.0) == pytest.approx(9.0, rel=1e-9)
+    # B moved at 70-79, shown: had A been meant, the chooser was shown B's move and meant B
+    # (its pick of A an error, 0.1), as when B was meant: the answer tells them apart no more
+    both = [moved(0, 20, 29), moved(1, 70, 79)]
+    assert odds(both, (65, 85), 1.0) == pytest.approx(1.0, rel=1e-9)
+    # an untied chooser (the default) reads the answer on the track alone
+    plain = answer_query(q, tracks, both, contrib, None, {}, frame=N - 1, n_frames=N, fps=FPS,
+                         shown={"choice": (65, 85, math.log(0.5))})
+    assert plain.target_p[0] / plain.target_p[1] == pytest.approx(9.0, rel=1e-9)
