@@ -17,6 +17,14 @@ unconstrained parameters (logit of a probability, log of a scale or rate) and to
   [SC]`` (the noise card's model; the 2 s least offset is a structural constant).
 - **chooser** (``choice`` records of the first grounding in runs whose interval covers the
   event): the chosen option boxes the answer object, Bernoulli ``choice_accuracy_ss`` / ``_sc``.
+- **the chooser's tie to the last interaction** (``choice.about_last_event``; the first
+  ``choose`` record of runs of an instruction with no verb whose answer took part in some
+  event, where the frames the chooser was shown (``extra["shown"]``, else a second either side
+  of its frame) do not show that event most and the options box the answer): tied, it means
+  the object of the event they show most (``models.queried.event_role_object``; none shown: a
+  pick at random), so it picks the answer with ``(1 - tie) accuracy + tie q``, ``q`` the
+  accuracy, the error share ``(1 - accuracy) / (options - 1)`` or ``1 / options``; maximum
+  likelihood over a grid of ``tie`` in [0, 1].
 - **class answerer** (the first ``class`` record in the same runs): the word names the answer's
   class, Bernoulli.
 - **detector** (the dense stream against every object's truth box): an object with visible
@@ -55,7 +63,7 @@ from g2tr_belief.likelihoods import Cards
 from g2tr_belief.observations import Choice, ClassAnswer, Detections, EventTime, Occluder, Track
 from g2tr_belief.query import parse_instruction
 from models.cards import ModelCards
-from models.queried import queried_event
+from models.queried import event_role_object, queried_event
 from models.simulated import SYNONYMS, SimulatedConfig, simulated_records
 from models.truth import SceneTruth
 
@@ -80,6 +88,9 @@ class Labelled:
     event_others: list[list[float]] = field(default_factory=list)  # other events' middles, s
     choice_right: list[bool] = field(default_factory=list)
     choice_sc: list[bool] = field(default_factory=list)
+    tie_right: list[bool] = field(default_factory=list)  # no verb, shown no event: picked it
+    tie_options: list[int] = field(default_factory=list)
+    tie_meant: list[int] = field(default_factory=list)  # tied: 1 meant it, 0 another, -1 random
     class_right: list[bool] = field(default_factory=list)
     det_v: list[float] = field(default_factory=list)
     det_hit: list[bool] = field(default_factory=list)
@@ -146,6 +157,24 @@ def label_run(t: SceneTruth, qi: int, recs: Sequence[Any]) -> Labelled:
                                  for e in t.events if e is not qe.event])
         covered = abs(k - qe.seconds) <= 1.0
     step = [r.extra.get("step") for r in recs]
+    if qe.event is not None and qe.query.verb is None:
+        ch = next((r for r, s in zip(recs, step, strict=True)
+                   if isinstance(r, Choice) and s == "choose"), None)
+        if ch is not None:
+            shown = ch.extra.get("shown")
+            pad = int(round(t.fps))
+            lo, hi = (int(shown[0]), int(shown[1])) if isinstance(shown, (list, tuple)) \
+                else (ch.frame - pad, ch.frame + pad)
+            objs = [_which(t, b, ch.frame) for b in ch.options]
+            ov = [(min(hi, e.end_frame) - max(lo, e.start_frame) + 1, e) for e in t.events]
+            best = max(ov, key=lambda x: x[0], default=(0, None))
+            shown_ev = best[1] if best[0] > 0 else None
+            if qt.answer in objs and shown_ev is not qe.event:
+                # tied, the chooser means the shown event's object (none: it picks at random)
+                meant = None if shown_ev is None else event_role_object(shown_ev, qe.query.role)
+                out.tie_right.append(objs[ch.chosen] == qt.answer)
+                out.tie_options.append(len(ch.options))
+                out.tie_meant.append(-1 if meant not in objs else int(meant == qt.answer))
     if covered:
         cls = next((r for r, s in zip(recs, step, strict=True)
                     if isinstance(r, ClassAnswer) and s == "class"), None)
@@ -364,6 +393,22 @@ def _fit_detector(lab: Labelled) -> dict[str, float]:
             "n_frames": len(lab.clutter), "n_labels": n_lab}
 
 
+def _fit_tie(lab: Labelled, acc: float) -> tuple[float, int]:
+    """``about_last_event`` by maximum likelihood on a grid (NaN with no data or no accuracy)."""
+    n = len(lab.tie_right)
+    if n == 0 or not math.isfinite(acc):
+        return float("nan"), 0
+    right = np.asarray(lab.tie_right, dtype=bool)
+    k = np.asarray(lab.tie_options, dtype=float)
+    meant = np.asarray(lab.tie_meant, dtype=int)
+    tied = np.where(meant == 1, acc, np.where(meant == 0, (1 - acc) / np.maximum(k - 1, 1),
+                                              1.0 / k))
+    grid = np.linspace(0.0, 1.0, 1001)[:, None]
+    p = np.clip((1 - grid) * acc + grid * tied[None, :], 1e-12, 1 - 1e-12)
+    ll = np.where(right[None, :], np.log(p), np.log1p(-p)).sum(axis=1)
+    return float(grid[int(np.argmax(ll)), 0]), n
+
+
 def fit(lab: Labelled) -> dict[str, Any]:
     """Every estimate of the module docstring, with the count it rests on."""
     sc = np.asarray(lab.choice_sc, dtype=bool)
@@ -376,11 +421,13 @@ def fit(lab: Labelled) -> dict[str, Any]:
     occ, n_occ = _bernoulli(lab.occluder_right)
     jump, n_jump = _bernoulli(lab.jump)
     n_switch = int(sum(lab.jump))
+    tie, n_tie = _fit_tie(lab, all_acc)
     return {
         "event_localizer": _fit_event(lab),
         "chooser": {"choice_accuracy_ss": ss_acc, "n_ss": n_ss,
                     "choice_accuracy_sc": sc_acc, "n_sc": n_sc,
-                    "accuracy": all_acc, "n": n_all},
+                    "accuracy": all_acc, "n": n_all,
+                    "about_last_event": tie, "n_tied": n_tie},
         "class": {"accuracy": cls, "n": n_cls},
         "detector": _fit_detector(lab),
         "referring": {"accuracy": ref, "n": n_ref},
@@ -410,7 +457,7 @@ def fitted_cards(est: dict[str, Any]) -> dict[str, Any]:
             "notes": "maximum-likelihood estimates from labelled runs (python -m "
                      "experiments.fit_cards); sections not fitted keep the engine's defaults",
             "event_time": {"sigma_s": r(sigma), "outlier_p": r(outlier)},
-            "choice": {"accuracy": r(choice)},
+            "choice": {"accuracy": r(choice), "about_last_event": r(ch["about_last_event"])},
             "class": {"accuracy": r(est["class"]["accuracy"])},
             "detector": {"p_detect": r(d["p_detect"]),
                          "label_accuracy": r(d["dense_label_accuracy"]),

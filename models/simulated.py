@@ -562,7 +562,8 @@ class _Sim:
                                      f"object label number, or NO.",
                             options=np.array([d.box for d in kept]), chosen=j, latency_s=lat,
                             extra={STEP: "choose_occluder" if partial else "choose",
-                                   "numbers": numbers, "reply": reply})
+                                   "numbers": numbers, "reply": reply,
+                                   "shown": [int(interval[0]), int(interval[-1])]})
                 self.emit(Detections(source=gc.source, frame=f,
                                      boxes=np.array([d.box for d in raw]).reshape(-1, 4),
                                      scores=np.array([d.score for d in raw]),
