@@ -457,7 +457,7 @@ def fitted_cards(est: dict[str, Any]) -> dict[str, Any]:
             "notes": "maximum-likelihood estimates from labelled runs (python -m "
                      "experiments.fit_cards); sections not fitted keep the engine's defaults",
             "event_time": {"sigma_s": r(sigma), "outlier_p": r(outlier)},
-            "choice": {"accuracy": r(choice), "about_last_event": r(ch["about_last_event"])},
+            "choice": {"accuracy": r(choice), "about_last_event": r(ch.get("about_last_event", math.nan))},
             "class": {"accuracy": r(est["class"]["accuracy"])},
             "detector": {"p_detect": r(d["p_detect"]),
                          "label_accuracy": r(d["dense_label_accuracy"]),

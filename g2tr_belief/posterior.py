@@ -194,7 +194,7 @@ class Posterior:
     #: a plural request's answer set (:mod:`g2tr_belief.plural`); ``None`` for a singular one
     answer_set: AnswerSet | None = None
     #: each track's last interaction, ``(first, last)`` frame of the latest-ending segment it
-    #: acts in or is a partner of (tracks with none are absent)
+    #: acts in (tracks with none are absent)
     last_interaction: Mapping[int, tuple[int, int]] = field(default_factory=dict)
 
     @property
@@ -711,16 +711,16 @@ def _role_matrix(segs: Sequence[Segment], query: Query, ids: Sequence[int],
 
 
 def _last_segments(segs: Sequence[Segment], ids: Sequence[int]) -> NDArray[np.int64]:
-    """Per track of ``ids``: the index of its last segment (the latest-ending one it acts in
-    or is a partner of, weight >= 0.5), -1 where it has none."""
+    """Per track of ``ids``: the index of its last segment (the latest-ending one it acts in),
+    -1 where it has none. A partner's part is left out: a partner is a guess from where the
+    boxes ended (beside, on, inside), and a wrong one would make a still object look handled."""
     last = np.full(len(ids), -1, dtype=np.int64)
     end = np.full(len(ids), -1, dtype=np.int64)
     index = {k: i for i, k in enumerate(ids)}
     for si, s in enumerate(segs):
-        for k in [s.track] + [k for k, w in s.partners.items() if w >= 0.5]:
-            i = index.get(k)
-            if i is not None and s.end > end[i]:
-                end[i], last[i] = s.end, si
+        i = index.get(s.track)
+        if i is not None and s.end > end[i]:
+            end[i], last[i] = s.end, si
     return last
 
 
@@ -732,7 +732,7 @@ def _tied_identity(segs: Sequence[Segment], query: Query, ids: Sequence[int],
     answers ``tie`` (name -> probability) are about the wanted object's last interaction.
 
     With that probability a choice is read as for a query whose event is track ``j``'s last
-    segment (the one it acts in or is a partner of, latest end; :func:`_shown_terms`), and
+    segment (the latest-ending one it acts in; :func:`_shown_terms`), and
     as evidence on the track alone otherwise. A track with no segment keeps the answer's own
     term. The other contributions add as they are."""
     n = len(ids)

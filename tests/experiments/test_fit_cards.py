@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -74,6 +76,21 @@ def test_fitted_card_is_an_engine_card():
     assert cards.detector.clutter_per_frame == pytest.approx(0.2)
     assert "referring_accuracy" not in card["detector"]  # no data: the engine's default
     assert cards.detector.referring_accuracy == Cards().detector.referring_accuracy
+    assert "about_last_event" not in card["choice"]  # not estimated: the engine's default
+
+
+def test_the_tie_to_the_last_interaction_is_its_maximum_likelihood():
+    from experiments.fit_cards import Labelled, _fit_tie
+
+    # shown no event, two options, accuracy 0.9: the answer is picked with 0.9 (1 - tie) +
+    # 0.5 tie; 7 of 10 picked it, so tie = (0.9 - 0.7) / 0.4 = 0.5
+    lab = Labelled(tie_right=[True] * 7 + [False] * 3, tie_options=[2] * 10, tie_meant=[-1] * 10)
+    assert _fit_tie(lab, 0.9) == (pytest.approx(0.5, abs=1e-9), 10)
+    # shown another event whose object is among three options: tied, the answer is an error
+    # ((1 - 0.9) / 2 = 0.05); 5 of 10 picked it: 0.9 - 0.85 tie = 0.5, tie = 0.4 / 0.85
+    lab = Labelled(tie_right=[True] * 5 + [False] * 5, tie_options=[3] * 10, tie_meant=[0] * 10)
+    assert _fit_tie(lab, 0.9)[0] == pytest.approx(0.4 / 0.85, abs=1e-3)
+    assert math.isnan(_fit_tie(Labelled(), 0.9)[0])
 
 
 def test_bernoulli_estimate_stays_half_an_answer_inside_zero_and_one():

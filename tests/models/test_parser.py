@@ -144,7 +144,7 @@ def test_heldout_accuracy_beats_the_rules(models):
     ours = sum(_right(parse(it["text"]), it) for it in items)
     rules = sum(_right(parse_instruction(it["text"]), it) for it in items)
     assert len(items) == 60
-    assert rules == 27  # measured
+    assert rules == 28  # measured (27 before the rules read "nudged" / "shoved")
     assert ours >= 58  # measured 60/60; the list is not blind (its confusions were named)
 
 
