@@ -23,13 +23,18 @@ objective.
 Writes ``models/opencv/fitted/<training set>.json`` (parameter files, with a note naming the
 training clips) and ``experiments/results/param_search.csv`` (every evaluation).
 
+``--calibrate`` keeps every fitted set's parameters (``models/opencv/fitted/<set>.json``) and
+refits only its answer stage on its own training clips as those parameters now answer them
+(:func:`fit_calibration`): after a perception change that adds no searched value, the maps
+follow the perception's new ``p`` without a new search.
+
 ``--ship`` instead fits only the answer stage of the committed set (``models/opencv/params.json``,
 what ``g2tr run CLIP.mp4`` perceives with) on all of the authors' clips as that set's perception
 answers them, and writes its ``calib_a`` / ``calib_b`` there (:func:`ship_calibration`): the
 map a user's answers are reported through. It is in-sample on the authors' clips (the protocol's
 figures use the per-fold maps, never this one).
 
-``python -m experiments.fit_params [--sweeps 1] [--sets authors-fold0,...] [--ship]``
+``python -m experiments.fit_params [--sweeps 1] [--sets authors-fold0,...] [--calibrate] [--ship]``
 """
 
 from __future__ import annotations
@@ -57,7 +62,7 @@ FITTED = Path(__file__).resolve().parents[1] / "models" / "opencv" / "fitted"
 RESULTS = Path(__file__).resolve().parent / "results"
 
 __all__ = ["training_sets", "objective", "coordinate_descent", "fit_calibration",
-           "ship_calibration", "main"]
+           "ship_calibration", "recalibrate", "main"]
 
 
 def _parse() -> Any:
@@ -162,11 +167,29 @@ def ship_calibration(cs: Sequence[Corpus], path: Path = PARAMS_FILE) -> Percepti
     return p
 
 
+def recalibrate(name: str, train: Sequence[tuple[Corpus, str]]) -> PerceptionParams:
+    """The fitted set ``name`` with its answer stage refitted (:func:`fit_calibration`) on its
+    training clips ``train``, written back (entries and note kept, the note told of the refit)."""
+    import json
+
+    path = FITTED / f"{name}.json"
+    p = fit_calibration(train, load_params(path))
+    note = json.loads(path.read_text(encoding="utf-8"))["note"].split(" Answer stage refitted")[0]
+    save_params(p, path, template=path,
+                note=note + (f" Answer stage refitted by `python -m experiments.fit_params "
+                             f"--calibrate` on the same clips (calib_a {p.calib_a}, calib_b "
+                             f"{p.calib_b})."))
+    return p
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.fit_params", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sweeps", type=int, default=1)
     ap.add_argument("--sets", help="comma-separated training sets (default: all)")
+    ap.add_argument("--calibrate", action="store_true",
+                    help="keep each fitted set's parameters and refit only its answer stage on "
+                         "its training clips")
     ap.add_argument("--ship", action="store_true",
                     help="only fit the committed set's answer stage on all of the authors' "
                          "clips and write it into models/opencv/params.json")
@@ -180,6 +203,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     sets = training_sets(cs)
     if a.sets:
         sets = {k: sets[k] for k in a.sets.split(",")}
+    if a.calibrate:
+        for name, train in sets.items():
+            p = recalibrate(name, train)
+            print(f"  {name} calib_a = {p.calib_a}, calib_b = {p.calib_b}", flush=True)
+        return 0
     start = load_params()
     space = [(e["name"], [float(x) for x in e["search"]]) for e in param_specs()
              if e["search"]]
