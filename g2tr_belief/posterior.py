@@ -727,17 +727,17 @@ def _last_segments(segs: Sequence[Segment], ids: Sequence[int]) -> NDArray[np.in
 def _tied_identity(segs: Sequence[Segment], query: Query, ids: Sequence[int],
                    contributions: Mapping[str, NDArray[np.float64]],
                    shown: Mapping[str, tuple[int, int, float]], tie: Mapping[str, float],
-                   n_frames: int, table: VerbTable | None) -> NDArray[np.float64]:
+                   n_frames: int, table: VerbTable | None,
+                   last: NDArray[np.int64]) -> NDArray[np.float64]:
     """The identity log-likelihood per track of a query with no verb, where the chooser's
     answers ``tie`` (name -> probability) are about the wanted object's last interaction.
 
     With that probability a choice is read as for a query whose event is track ``j``'s last
     segment (the latest-ending one it acts in; :func:`_shown_terms`), and
     as evidence on the track alone otherwise. A track with no segment keeps the answer's own
-    term. The other contributions add as they are."""
+    term. The other contributions add as they are. ``last``: :func:`_last_segments`."""
     n = len(ids)
     roles = _role_matrix(segs, query, ids, table)
-    last = _last_segments(segs, ids)
     out = sum((v for k, v in contributions.items() if k not in tie), np.zeros(n))
     have = last >= 0
     for k, pi in tie.items():
@@ -1056,6 +1056,7 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
     by_id = {tv.id: tv for tv in tracks}
     ids = [tv.id for tv in tracks]
     n = len(ids)
+    last = _last_segments(segs, ids)  # each track's last interaction, by index
     contributions = dict(contributions)
     for rel in query.relations:
         if rel.kind == "contains" and isinstance(rel.ref, str) and n:
@@ -1083,7 +1084,7 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
         lp_seen, lp_unseen = math.log1p(-p.p_unseen), math.log(p.p_unseen)
         tie = {k: w for k, w in (tied or {}).items() if k in contributions and k in (shown or {})}
         nv_ll = _tied_identity(segs, query, ids, contributions, shown or {}, tie, n_frames,
-                               table) if tie and segs else id_ll
+                               table, last) if tie and segs else id_ll
         both = normalise(np.append(nv_ll + lp_seen - math.log(n), unseen_ll + lp_unseen))
         target_lp, unseen_lp = both[:-1], float(both[-1])
     else:
@@ -1138,8 +1139,7 @@ def answer_query(query: Query, tracks: Sequence[TrackView], segs: Sequence[Segme
                      track_ids=tuple(ids), holders=holders, event=event,
                      segment_terms=tuple(seg_terms),
                      last_interaction={ids[i]: (segs[si].start, segs[si].end)
-                                       for i, si in enumerate(_last_segments(segs, ids))
-                                       if si >= 0})
+                                       for i, si in enumerate(last) if si >= 0})
 
 
 def _identity_term(segs: Sequence[Segment], query: Query, ids: Sequence[int],

@@ -54,14 +54,19 @@ def _split_posterior(log: ObservationLog, a: int, b: int) -> tuple[Posterior, di
     return half, tracks
 
 
-def test_choice_gain_is_the_binary_channel_of_the_card() -> None:
+def _two_cup_choice() -> tuple[Posterior, dict, int, int, Choose]:
+    """visible_pick's two cups at 0.5 each, and a choice between their boxes at frame 50."""
     log = read_log(DATA / "visible_pick.jsonl")
     post, tracks = _split_posterior(log, *sorted(Belief.from_log(log).posterior(
         "Give me the cup").target_p)[:2])
     a, b = sorted(post.target_p)
-    f = 50
-    opts = tuple(tuple(float(x) for x in tracks[j].box_at(f)) for j in (a, b))
-    q = Choose("Give me the cup", f, opts, (40, 50))
+    opts = tuple(tuple(float(x) for x in tracks[j].box_at(50)) for j in (a, b))
+    return post, tracks, a, b, Choose("Give me the cup", 50, opts, (40, 50))
+
+
+def test_choice_gain_is_the_binary_channel_of_the_card() -> None:
+    post, tracks, a, b, q = _two_cup_choice()
+    f, opts = q.frame, q.options
     acc = Cards().choice.accuracy
     # no verb: the window holds the event surely; two options, the card's accuracy
     assert expected_gain(q, post, tracks, Cards()) == pytest.approx(1 - _h(acc))
@@ -75,13 +80,7 @@ def test_a_tied_chooser_tells_nothing_of_candidates_whose_last_interaction_it_is
         ) -> None:
     from dataclasses import replace
 
-    log = read_log(DATA / "visible_pick.jsonl")
-    post, tracks = _split_posterior(log, *sorted(Belief.from_log(log).posterior(
-        "Give me the cup").target_p)[:2])
-    a, b = sorted(post.target_p)
-    f = 50
-    opts = tuple(tuple(float(x) for x in tracks[j].box_at(f)) for j in (a, b))
-    q = Choose("Give me the cup", f, opts, (40, 50))
+    post, tracks, a, b, q = _two_cup_choice()
     tied = Cards.from_dict({"choice": {"about_last_event": 1.0}})
     acc = tied.choice.accuracy
     # both last handled at frames 10-20, not shown: the answer is at random whichever is meant
